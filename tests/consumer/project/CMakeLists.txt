@@ -1,0 +1,5 @@
+cmake_minimum_required(VERSION 3.16...3.25)
+project(fastlo_consumer LANGUAGES CXX)
+find_package(fastlo 0.1 REQUIRED)
+add_executable(consumer_app main.cpp)
+target_link_libraries(consumer_app PRIVATE fastlo::fastlo)
