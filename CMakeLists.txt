@@ -32,6 +32,7 @@ include(GNUInstallDirs)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(nanoflann REQUIRED)
+find_package(tsl-robin-map REQUIRED)
 
 add_library(fastlo INTERFACE)
 add_library(fastlo::fastlo ALIAS fastlo)
@@ -39,7 +40,7 @@ target_compile_features(fastlo INTERFACE cxx_std_17)
 target_include_directories(fastlo INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_link_libraries(fastlo INTERFACE Eigen3::Eigen nanoflann::nanoflann)
+target_link_libraries(fastlo INTERFACE Eigen3::Eigen nanoflann::nanoflann tsl::robin_map)
 
 include(fastloWarnings)
 

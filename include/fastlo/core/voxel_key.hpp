@@ -51,6 +51,14 @@ inline VoxelKey voxel_key(const Eigen::MatrixBase<Derived>& p, double inv_size) 
   return {f(static_cast<double>(p[0])), f(static_cast<double>(p[1])), f(static_cast<double>(p[2]))};
 }
 
+/// Pack an in-range key (no check; hot loops filter with scaled_coord_in_range first).
+inline std::uint64_t pack_key_unchecked(std::int32_t x, std::int32_t y, std::int32_t z) {
+  constexpr std::uint64_t m = (std::uint64_t{1} << kKeyBits) - 1;
+  return ((static_cast<std::uint64_t>(static_cast<std::uint32_t>(x)) & m) << (2 * kKeyBits)) |
+         ((static_cast<std::uint64_t>(static_cast<std::uint32_t>(y)) & m) << kKeyBits) |
+         (static_cast<std::uint64_t>(static_cast<std::uint32_t>(z)) & m);
+}
+
 /// Pack a key into 63 bits (x high, z low). Throws std::out_of_range outside [kKeyMin, kKeyMax].
 inline std::uint64_t pack_key(const VoxelKey& k) {
   if (!key_in_range(k)) {
@@ -58,10 +66,7 @@ inline std::uint64_t pack_key(const VoxelKey& k) {
                             std::to_string(k.y) + ", " + std::to_string(k.z) +
                             ") is outside the 21-bit range [-1048576, 1048575] per axis");
   }
-  constexpr std::uint64_t m = (std::uint64_t{1} << kKeyBits) - 1;
-  return ((static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.x)) & m) << (2 * kKeyBits)) |
-         ((static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.y)) & m) << kKeyBits) |
-         (static_cast<std::uint64_t>(static_cast<std::uint32_t>(k.z)) & m);
+  return pack_key_unchecked(k.x, k.y, k.z);
 }
 
 /// Inverse of pack_key.

@@ -1,0 +1,362 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// SurfelMap: a two-level hashed voxel map whose lookup is O(1) and returns a precomputed plane.
+///
+/// Level 0 (edge `voxel_size`, 0.5 m by default) counts the points that fell into each voxel,
+/// up to `max_points_per_voxel`, so re-observing a wall does not keep growing its weight.
+/// Level 1 (edge `cell_factor * voxel_size`, 1.5 m) owns the exact sufficient statistics of all
+/// its level-0 children's points (count, sum, sum of outer products, in double, relative to the
+/// cell's own corner so large world coordinates cost no precision) and a surfel fitted from them
+/// by PCA: centroid, normal, eigenvalues and planarity (l1 - l0) / l2 (Surfel-LIO,
+/// arXiv 2512.03397). A surfel is refitted whenever any child received a point, not only when
+/// the child count changed. Cells that fail the planarity test stay in the map, marked, so that
+/// they can become planar later and so that lookups know the space is occupied.
+///
+/// match(q) hashes q's own level-1 cell and, when q lies within `neighbor_margin` of a cell face,
+/// the cell across that face, and returns the planar surfel with the smallest residual: no
+/// search, at most four probes, no allocation.
+///
+/// Pruning: level-1 cells are grouped into coarse tiles; on insert, tiles whose nearest point is
+/// beyond `max_range` of the sensor are dropped whole. The cost is proportional to the number of
+/// tiles plus the cells removed, independent of the map size.
+#include <fastlo/core/plane.hpp>
+#include <fastlo/core/types.hpp>
+#include <fastlo/core/voxel_key.hpp>
+
+#include <tsl/robin_map.h>
+
+#include <array>
+#include <limits>
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <vector>
+
+namespace fastlo::correspondence {
+
+namespace detail {
+/// Identity hash over already-mixed keys would collide (see DESIGN.md); mix first.
+struct MixHash {
+  std::size_t operator()(std::uint64_t k) const noexcept { return static_cast<std::size_t>(mix64(k)); }
+};
+inline std::int32_t floor_div(std::int32_t a, std::int32_t b) {
+  const std::int32_t q = a / b;
+  return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
+}
+}  // namespace detail
+
+/// SurfelMap's configuration. Defaults suit KITTI (HDL-64, 10 Hz); see config/mid360 values in
+/// the example configs.
+struct SurfelMapConfig {
+  /// Level-0 voxel edge in metres.
+  double voxel_size = 0.5;
+  /// Level-1 cell = cell_factor^3 level-0 voxels.
+  int cell_factor = 3;
+  /// Points counted per level-0 voxel; later points in a full voxel are ignored.
+  int max_points_per_voxel = 20;
+  /// A surfel needs this many points and this many distinct level-0 voxels.
+  int min_points = 6;
+  int min_voxels = 3;
+  /// Planarity test, eigenvalues ascending l0 <= l1 <= l2: (l1 - l0) / l2 >= min_planarity,
+  /// sqrt(l0) <= max_thickness (metres) and sqrt(l0 / l1) <= max_flatness. The last rejects
+  /// cells that straddle an edge (a wall meeting the floor), whose fitted plane is tilted.
+  double min_planarity = 0.25;
+  double max_thickness = 0.08;
+  double max_flatness = 0.1;
+  /// Prune cells farther than this from the sensor (metres).
+  double max_range = 100.0;
+  /// Probe the neighbouring cell when the query is within this distance of a face (metres).
+  double neighbor_margin = 0.3;
+  /// A residual below this from the own cell is accepted without probing neighbours.
+  double accept_residual = 0.05;
+  /// Tile edge for pruning, metres.
+  double tile_size = 32.0;
+};
+
+class SurfelMap {
+ public:
+  using Config = SurfelMapConfig;
+
+  explicit SurfelMap(const Config& cfg = {}) : cfg_(cfg) {
+    if (!(cfg_.voxel_size > 0.0) || cfg_.cell_factor < 1 || cfg_.max_points_per_voxel < 1 ||
+        !(cfg_.tile_size > 0.0) || !(cfg_.max_range > 0.0))
+      throw std::invalid_argument("fastlo::SurfelMap: invalid Config (sizes must be positive)");
+    inv_v0_ = 1.0 / cfg_.voxel_size;
+    cell_size_ = cfg_.voxel_size * cfg_.cell_factor;
+    inv_cell_ = 1.0 / cell_size_;
+    inv_tile_ = 1.0 / cfg_.tile_size;
+    margin_frac_ = std::min(0.5, cfg_.neighbor_margin * inv_cell_);
+  }
+
+  const Config& config() const { return cfg_; }
+
+  /// Add a keyframe's points (world frame), refit the touched surfels, prune far tiles.
+  void insert(const Cloud& world_points, const Vec3d& sensor_origin) {
+    dirty_.clear();
+    for (const Vec3f& pf : world_points) insert_point(pf.cast<double>());
+    for (std::uint32_t ci : dirty_) refit(ci);
+    prune(sensor_origin);
+  }
+
+  /// The best planar surfel near q, or false.
+  bool match(const Vec3f& qf, PlaneMatch& out) const {
+    const Vec3d q = qf.cast<double>();
+    const double sx = q.x() * inv_cell_, sy = q.y() * inv_cell_, sz = q.z() * inv_cell_;
+    const double fx = std::floor(sx), fy = std::floor(sy), fz = std::floor(sz);
+    if (!(scaled_coord_in_range(fx) && scaled_coord_in_range(fy) && scaled_coord_in_range(fz)))
+      return false;
+    const std::int32_t kx = static_cast<std::int32_t>(fx), ky = static_cast<std::int32_t>(fy),
+                       kz = static_cast<std::int32_t>(fz);
+    double best = std::numeric_limits<double>::infinity();
+    const Surfel* best_s = nullptr;
+    // A neighbour's plane only counts when it passes within the margin of q: a floor cell next
+    // to a wall must not claim points on the wall.
+    auto probe = [&](std::int32_t x, std::int32_t y, std::int32_t z, double limit) {
+      if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
+        return;
+      const auto it = cells_.find(pack_key_unchecked(x, y, z));
+      if (it == cells_.end() || !it->second.surfel.planar) return;
+      const Surfel& s = it->second.surfel;
+      const double r = std::abs(s.normal.cast<double>().dot(q) + s.offset);
+      if (r < best && r <= limit) {
+        best = r;
+        best_s = &s;
+      }
+    };
+    probe(kx, ky, kz, std::numeric_limits<double>::infinity());
+    if (!(best_s && best <= cfg_.accept_residual)) {
+      const double ux = sx - fx, uy = sy - fy, uz = sz - fz;
+      const double m = margin_frac_, lim = cfg_.neighbor_margin;
+      if (ux < m) probe(kx - 1, ky, kz, lim);
+      else if (ux > 1.0 - m) probe(kx + 1, ky, kz, lim);
+      if (uy < m) probe(kx, ky - 1, kz, lim);
+      else if (uy > 1.0 - m) probe(kx, ky + 1, kz, lim);
+      if (uz < m) probe(kx, ky, kz - 1, lim);
+      else if (uz > 1.0 - m) probe(kx, ky, kz + 1, lim);
+    }
+    if (!best_s) return false;
+    out.normal = best_s->normal.cast<double>();
+    out.offset = best_s->offset;
+    out.quality = best_s->quality;
+    return true;
+  }
+
+  /// Number of occupied level-0 voxels.
+  std::size_t size() const { return voxels_.size(); }
+  bool empty() const { return voxels_.empty(); }
+  /// Number of level-1 cells, and of those holding a planar surfel.
+  std::size_t num_cells() const { return cells_.size(); }
+  std::size_t num_planar() const {
+    std::size_t n = 0;
+    for (const auto& kv : cells_) n += kv.second.surfel.planar ? 1 : 0;
+    return n;
+  }
+
+  void clear() {
+    voxels_.clear();
+    cells_.clear();
+    stats_.clear();
+    free_stats_.clear();
+    tiles_.clear();
+  }
+
+  /// Level-0 voxel centroids (world frame), e.g. for export. Order follows the hash table.
+  Cloud points() const {
+    Cloud out;
+    out.reserve(voxels_.size());
+    for (const auto& kv : voxels_) out.push_back(kv.second.mean);
+    return out;
+  }
+
+  /// The surfel fit of the cell containing q (planar or not), for inspection and tests.
+  bool surfel_at(const Vec3d& q, PlaneFit& fit, bool& planar) const {
+    const auto key = cell_key(q);
+    const auto it = cells_.find(key);
+    if (it == cells_.end()) return false;
+    const CellStats& st = stats_[it->second.stats];
+    fit = fit_plane_from_moments(st.n, st.sum, st.outer());
+    fit.centroid += st.origin;
+    planar = it->second.surfel.planar;
+    return true;
+  }
+
+ private:
+  struct Surfel {
+    Eigen::Vector3f normal = Eigen::Vector3f::UnitZ();
+    float quality = 0.0f;
+    double offset = 0.0;
+    bool planar = false;
+  };
+  struct Cell {
+    Surfel surfel;
+    std::uint32_t stats = 0;
+  };
+  struct CellStats {
+    Vec3d origin = Vec3d::Zero();  // cell corner; moments are relative to it
+    double n = 0.0;
+    Vec3d sum = Vec3d::Zero();
+    std::array<double, 6> xx{};  // xx, xy, xz, yy, yz, zz
+    std::uint64_t key = 0;
+    std::uint32_t voxels = 0;
+    bool dirty = false;
+    bool live = false;
+    Mat3d outer() const {
+      Mat3d m;
+      m << xx[0], xx[1], xx[2], xx[1], xx[3], xx[4], xx[2], xx[4], xx[5];
+      return m;
+    }
+  };
+  struct Voxel {
+    Vec3f mean = Vec3f::Zero();
+    std::uint32_t count = 0;
+    std::uint32_t stats = 0;
+  };
+
+  std::uint64_t cell_key(const Vec3d& q) const {
+    return pack_key_unchecked(static_cast<std::int32_t>(std::floor(q.x() * inv_cell_)),
+                              static_cast<std::int32_t>(std::floor(q.y() * inv_cell_)),
+                              static_cast<std::int32_t>(std::floor(q.z() * inv_cell_)));
+  }
+
+  void insert_point(const Vec3d& p) {
+    const double sx = std::floor(p.x() * inv_v0_), sy = std::floor(p.y() * inv_v0_),
+                 sz = std::floor(p.z() * inv_v0_);
+    if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
+      return;
+    const std::int32_t vx = static_cast<std::int32_t>(sx), vy = static_cast<std::int32_t>(sy),
+                       vz = static_cast<std::int32_t>(sz);
+    const std::uint64_t vkey = pack_key_unchecked(vx, vy, vz);
+    auto vit = voxels_.find(vkey);
+    std::uint32_t si;
+    if (vit != voxels_.end()) {
+      Voxel& v = vit.value();
+      if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return;
+      ++v.count;
+      v.mean += (p.cast<float>() - v.mean) / static_cast<float>(v.count);
+      si = v.stats;
+    } else {
+      const std::int32_t f = cfg_.cell_factor;
+      const std::int32_t cx = detail::floor_div(vx, f), cy = detail::floor_div(vy, f),
+                         cz = detail::floor_div(vz, f);
+      si = cell_for(cx, cy, cz);
+      Voxel v;
+      v.mean = p.cast<float>();
+      v.count = 1;
+      v.stats = si;
+      voxels_.emplace(vkey, v);
+      ++stats_[si].voxels;
+    }
+    CellStats& st = stats_[si];
+    const Vec3d d = p - st.origin;
+    st.n += 1.0;
+    st.sum += d;
+    st.xx[0] += d.x() * d.x();
+    st.xx[1] += d.x() * d.y();
+    st.xx[2] += d.x() * d.z();
+    st.xx[3] += d.y() * d.y();
+    st.xx[4] += d.y() * d.z();
+    st.xx[5] += d.z() * d.z();
+    if (!st.dirty) {
+      st.dirty = true;
+      dirty_.push_back(si);
+    }
+  }
+
+  /// Stats index of level-1 cell (cx, cy, cz), creating the cell (and its tile entry) if new.
+  std::uint32_t cell_for(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
+    const std::uint64_t ckey = pack_key_unchecked(cx, cy, cz);
+    auto it = cells_.find(ckey);
+    if (it != cells_.end()) return it->second.stats;
+    std::uint32_t si;
+    if (!free_stats_.empty()) {
+      si = free_stats_.back();
+      free_stats_.pop_back();
+      stats_[si] = CellStats{};
+    } else {
+      si = static_cast<std::uint32_t>(stats_.size());
+      stats_.emplace_back();
+    }
+    CellStats& st = stats_[si];
+    st.origin = Vec3d(cx, cy, cz) * cell_size_;
+    st.key = ckey;
+    st.live = true;
+    Cell c;
+    c.stats = si;
+    cells_.emplace(ckey, c);
+    const Vec3d centre = st.origin + Vec3d::Constant(0.5 * cell_size_);
+    tiles_[tile_key(centre)].push_back(ckey);
+    return si;
+  }
+
+  std::uint64_t tile_key(const Vec3d& p) const {
+    return pack_key_unchecked(static_cast<std::int32_t>(std::floor(p.x() * inv_tile_)),
+                              static_cast<std::int32_t>(std::floor(p.y() * inv_tile_)),
+                              static_cast<std::int32_t>(std::floor(p.z() * inv_tile_)));
+  }
+
+  void refit(std::uint32_t si) {
+    CellStats& st = stats_[si];
+    st.dirty = false;
+    auto it = cells_.find(st.key);
+    if (it == cells_.end()) return;
+    Surfel& s = it.value().surfel;
+    s.planar = false;
+    if (st.n < cfg_.min_points || st.voxels < static_cast<std::uint32_t>(cfg_.min_voxels)) return;
+    const PlaneFit f = fit_plane_from_moments(st.n, st.sum, st.outer());
+    if (!f.valid) return;
+    const double planarity = f.planarity();
+    s.quality = static_cast<float>(planarity);
+    s.normal = f.normal.cast<float>();
+    // Use the float-rounded normal for the offset so n . centroid + d == 0 holds exactly in use.
+    const Vec3d n = s.normal.cast<double>();
+    s.offset = -n.dot(f.centroid + st.origin);
+    const double l0 = f.eigenvalues[0], l1 = f.eigenvalues[1];
+    s.planar = planarity >= cfg_.min_planarity && f.thickness() <= cfg_.max_thickness &&
+               l0 <= cfg_.max_flatness * cfg_.max_flatness * l1;
+  }
+
+  void prune(const Vec3d& origin) {
+    const double r2 = cfg_.max_range * cfg_.max_range;
+    std::vector<std::uint64_t> dead_tiles;
+    for (const auto& kv : tiles_) {
+      const VoxelKey tk = unpack_key(kv.first);
+      const Vec3d lo = Vec3d(tk.x, tk.y, tk.z) * cfg_.tile_size;
+      const Vec3d hi = lo + Vec3d::Constant(cfg_.tile_size);
+      const Vec3d nearest = origin.cwiseMax(lo).cwiseMin(hi);
+      if ((nearest - origin).squaredNorm() > r2) dead_tiles.push_back(kv.first);
+    }
+    for (std::uint64_t tkey : dead_tiles) {
+      auto it = tiles_.find(tkey);
+      for (std::uint64_t ckey : it->second) erase_cell(ckey);
+      tiles_.erase(it);
+    }
+  }
+
+  void erase_cell(std::uint64_t ckey) {
+    auto it = cells_.find(ckey);
+    if (it == cells_.end()) return;
+    const std::uint32_t si = it->second.stats;
+    const VoxelKey c = unpack_key(ckey);
+    const std::int32_t f = cfg_.cell_factor;
+    for (std::int32_t dx = 0; dx < f; ++dx)
+      for (std::int32_t dy = 0; dy < f; ++dy)
+        for (std::int32_t dz = 0; dz < f; ++dz)
+          voxels_.erase(pack_key_unchecked(c.x * f + dx, c.y * f + dy, c.z * f + dz));
+    cells_.erase(it);
+    stats_[si].live = false;
+    stats_[si].dirty = false;
+    free_stats_.push_back(si);
+  }
+
+  Config cfg_;
+  double inv_v0_ = 2.0, cell_size_ = 1.5, inv_cell_ = 1.0 / 1.5, inv_tile_ = 1.0 / 32.0;
+  double margin_frac_ = 0.2;
+  tsl::robin_map<std::uint64_t, Voxel, detail::MixHash> voxels_;
+  tsl::robin_map<std::uint64_t, Cell, detail::MixHash> cells_;
+  std::vector<CellStats> stats_;
+  std::vector<std::uint32_t> free_stats_;
+  std::vector<std::uint32_t> dirty_;
+  tsl::robin_map<std::uint64_t, std::vector<std::uint64_t>, detail::MixHash> tiles_;
+};
+
+}  // namespace fastlo::correspondence

@@ -1,0 +1,104 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// Voxel-grid downsampling in one pass over the input: one output point per occupied voxel,
+/// either the first point that fell into it (kFirst: an input point, so intensity and time stay
+/// real) or the centroid of its points (kCentroid). Output order is the order in which voxels
+/// were first hit, so results are deterministic. Non-finite points and points whose voxel key
+/// falls outside the 21-bit packing range (core/voxel_key.hpp) are dropped.
+///
+/// A VoxelDownsampler owns its hash table and scratch buffers: reuse one across frames and the
+/// steady state allocates nothing.
+#include <fastlo/core/types.hpp>
+#include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/voxel_index_table.hpp>
+#include <fastlo/point/traits.hpp>
+#include <fastlo/preprocess/range_filter.hpp>
+
+#include <cmath>
+#include <stdexcept>
+#include <vector>
+
+namespace fastlo::preprocess {
+
+enum class VoxelMode { kFirst, kCentroid };
+
+class VoxelDownsampler {
+ public:
+  /// Downsample in into out (cleared first). voxel_size must be > 0.
+  template <class P>
+  void apply(const std::vector<P>& in, double voxel_size, std::vector<P>& out,
+             VoxelMode mode = VoxelMode::kFirst) {
+    apply_cropped(in, RangeConfig{}, voxel_size, out, mode);
+  }
+
+  /// Range crop and downsample in the same pass.
+  template <class P>
+  void apply_cropped(const std::vector<P>& in, const RangeConfig& range, double voxel_size,
+                     std::vector<P>& out, VoxelMode mode = VoxelMode::kFirst) {
+    point::require_point<P>();
+    check_size(voxel_size);
+    const double inv = 1.0 / voxel_size;
+    out.clear();
+    table_.reset(in.size() / 2 + 16);
+    if (mode == VoxelMode::kCentroid) sums_.clear();
+    for (const P& p : in) {
+      if (!in_range(p, range)) continue;
+      std::uint64_t key;
+      if (!key_of(point::x(p), point::y(p), point::z(p), inv, key)) continue;
+      const auto [idx, inserted] = table_.find_or_insert(key, static_cast<std::uint32_t>(out.size()));
+      if (inserted) {
+        out.push_back(p);
+        if (mode == VoxelMode::kCentroid)
+          sums_.emplace_back(point::x(p), point::y(p), point::z(p), 1.0);
+      } else if (mode == VoxelMode::kCentroid) {
+        sums_[idx] += Eigen::Vector4d(point::x(p), point::y(p), point::z(p), 1.0);
+      }
+    }
+    if (mode == VoxelMode::kCentroid) {
+      if constexpr (point::is_writable_v<P>) {
+        for (std::size_t i = 0; i < out.size(); ++i) {
+          const Eigen::Vector4d& s = sums_[i];
+          point::set_position(out[i], static_cast<float>(s[0] / s[3]),
+                              static_cast<float>(s[1] / s[3]), static_cast<float>(s[2] / s[3]));
+        }
+      } else {
+        throw std::invalid_argument(
+            "fastlo::VoxelDownsampler: centroid mode needs PointTraits<P>::set_xyz");
+      }
+    }
+  }
+
+  /// Number of voxels the last call occupied.
+  std::size_t voxels() const { return table_.size(); }
+
+  /// Packed key of (x, y, z) at 1 / inv voxels; false for non-finite or out-of-range input.
+  static bool key_of(double x, double y, double z, double inv, std::uint64_t& key) {
+    const double sx = std::floor(x * inv), sy = std::floor(y * inv), sz = std::floor(z * inv);
+    if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
+      return false;
+    key = pack_key_unchecked(static_cast<std::int32_t>(sx), static_cast<std::int32_t>(sy),
+                             static_cast<std::int32_t>(sz));
+    return true;
+  }
+
+ private:
+  static void check_size(double voxel_size) {
+    if (!(voxel_size > 0.0) || !std::isfinite(voxel_size))
+      throw std::invalid_argument("fastlo::VoxelDownsampler: voxel_size must be a positive number");
+  }
+
+  detail::VoxelIndexTable table_;
+  std::vector<Eigen::Vector4d> sums_;
+};
+
+/// One-shot convenience wrapper (allocates its own table).
+template <class P>
+std::vector<P> voxel_downsample(const std::vector<P>& in, double voxel_size,
+                                VoxelMode mode = VoxelMode::kFirst) {
+  std::vector<P> out;
+  VoxelDownsampler ds;
+  ds.apply(in, voxel_size, out, mode);
+  return out;
+}
+
+}  // namespace fastlo::preprocess

@@ -1,0 +1,88 @@
+// SPDX-License-Identifier: MIT
+#include <fastlo/correspondence/surfel_map.hpp>
+#include <fastlo/registration/point_to_plane.hpp>
+
+#include <catch2/catch.hpp>
+
+#include "synthetic_scene.hpp"
+
+using namespace fastlo;
+using fastlo_test::make_scene;
+using fastlo_test::SceneOptions;
+
+namespace {
+struct PlainL2 {
+  double weight(double) const { return 1.0; }
+};
+SE3d motion(double tx, double ty, double tz, double yaw_deg, double pitch_deg = 0.3) {
+  SE3d T = SE3d::Identity();
+  T.linear() = (Eigen::AngleAxisd(yaw_deg * M_PI / 180, Vec3d::UnitZ()) *
+                Eigen::AngleAxisd(pitch_deg * M_PI / 180, Vec3d::UnitY()))
+                   .toRotationMatrix();
+  T.translation() = Vec3d(tx, ty, tz);
+  return T;
+}
+}  // namespace
+
+TEST_CASE("SurfelMap fits planes exactly and marks clutter non-planar", "[surfel]") {
+  SceneOptions o;
+  o.seed = 3;
+  const Cloud world = make_scene(o);
+  correspondence::SurfelMap map;
+  map.insert(world, Vec3d::Zero());
+  REQUIRE(map.size() > 1000);
+  REQUIRE(map.num_planar() > map.num_cells() / 2);
+  PlaneMatch m;
+  // A point 4 cm above the floor, away from walls.
+  REQUIRE(map.match(Vec3f(3.1f, -7.3f, 0.04f), m));
+  CHECK(std::abs(std::abs(m.normal.z()) - 1.0) < 1e-6);
+  CHECK(std::abs(m.residual(Vec3d(3.1, -7.3, 0.04))) == Approx(0.04).margin(1e-5));
+  // Far from anything: no match.
+  CHECK_FALSE(map.match(Vec3f(3.1f, -7.3f, 20.0f), m));
+  // A noise blob is kept but not planar.
+  correspondence::SurfelMap blob;
+  fastlo_test::Rng rng(5);
+  Cloud ball;
+  for (int i = 0; i < 2000; ++i)
+    ball.emplace_back(Vec3f(0.7f, 0.7f, 0.7f) +
+                      Vec3f(rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6)));
+  blob.insert(ball, Vec3d::Zero());
+  CHECK(blob.num_cells() > 0);
+  CHECK(blob.num_planar() == 0);
+  CHECK_FALSE(blob.match(Vec3f(0.7f, 0.7f, 0.7f), m));
+}
+
+TEST_CASE("SurfelMap prunes far tiles and keeps near ones", "[surfel]") {
+  correspondence::SurfelMap::Config cfg;
+  cfg.max_range = 50.0;
+  correspondence::SurfelMap map(cfg);
+  SceneOptions o;
+  map.insert(make_scene(o), Vec3d::Zero());
+  const std::size_t before = map.size();
+  PlaneMatch m;
+  REQUIRE(map.match(Vec3f(1.0f, 1.0f, 0.02f), m));
+  // Move the sensor 500 m away: everything is beyond range.
+  map.insert(Cloud{}, Vec3d(500, 0, 0));
+  CHECK(map.size() == 0);
+  CHECK_FALSE(map.match(Vec3f(1.0f, 1.0f, 0.02f), m));
+  map.insert(make_scene(o), Vec3d::Zero());
+  CHECK(map.size() == before);
+}
+
+TEST_CASE("point-to-plane ICP recovers a known motion exactly without noise", "[icp]") {
+  SceneOptions o;
+  o.seed = 11;
+  correspondence::SurfelMap map;
+  map.insert(make_scene(o), Vec3d::Zero());
+  const SE3d truth = motion(0.6, -0.25, 0.05, 2.5);
+  o.seed = 12;  // different samples of the same surfaces
+  const Cloud src = fastlo_test::to_sensor(make_scene(o), truth, 40.0);
+  PlainL2 k;
+  const RegistrationResult r = register_point_to_plane(src, map, k, SE3d::Identity());
+  INFO("status " << to_string(r.status) << " iters " << r.iterations << " inliers " << r.inliers);
+  REQUIRE(r.ok());
+  CHECK(fastlo_test::rot_err_deg(r.pose, truth) < 0.01);
+  CHECK(fastlo_test::trans_err(r.pose, truth) < 1e-3);
+  CHECK_FALSE(r.degenerate);
+  CHECK(r.inlier_ratio() > 0.8);
+}
