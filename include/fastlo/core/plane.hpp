@@ -19,6 +19,47 @@ struct PlaneMatch {
   double residual(const Vec3d& q) const { return normal.dot(q) + offset; }
 };
 
+/// Sufficient statistics of the points of one voxel, relative to an anchor point (the voxel's
+/// first point), in float: n, sum of (p - anchor) and the upper triangle of the sum of
+/// (p - anchor)(p - anchor)^T (xx, xy, xz, yy, yz, zz). Relative moments are small, so float
+/// keeps full precision, and a rigid transform moves them exactly: the anchor by T, the sums by
+/// R (see rotate()).
+struct VoxelMoments {
+  Eigen::Vector3f anchor = Eigen::Vector3f::Zero();
+  float n = 0.0f;
+  Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+  float xx[6] = {0, 0, 0, 0, 0, 0};
+
+  void add(const Eigen::Vector3f& p) {
+    const Eigen::Vector3f d = p - anchor;
+    n += 1.0f;
+    sum += d;
+    xx[0] += d.x() * d.x();
+    xx[1] += d.x() * d.y();
+    xx[2] += d.x() * d.z();
+    xx[3] += d.y() * d.y();
+    xx[4] += d.y() * d.z();
+    xx[5] += d.z() * d.z();
+  }
+  Eigen::Matrix3f outer() const {
+    Eigen::Matrix3f m;
+    m << xx[0], xx[1], xx[2], xx[1], xx[3], xx[4], xx[2], xx[4], xx[5];
+    return m;
+  }
+  /// Apply p -> R p + t to every point the moments describe.
+  void transform(const Eigen::Matrix3f& R, const Eigen::Vector3f& t) {
+    anchor = R * anchor + t;
+    sum = R * sum;
+    const Eigen::Matrix3f o = R * outer() * R.transpose();
+    xx[0] = o(0, 0);
+    xx[1] = o(0, 1);
+    xx[2] = o(0, 2);
+    xx[3] = o(1, 1);
+    xx[4] = o(1, 2);
+    xx[5] = o(2, 2);
+  }
+};
+
 /// Result of a PCA plane fit; eigenvalues ascending (l0 <= l1 <= l2) of the covariance.
 struct PlaneFit {
   Vec3d centroid = Vec3d::Zero();

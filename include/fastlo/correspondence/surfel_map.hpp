@@ -69,6 +69,9 @@ struct SurfelMapConfig {
   double neighbor_margin = 0.3;
   /// A residual below this from the own cell is accepted without probing neighbours.
   double accept_residual = 0.05;
+  /// Cells whose own points cannot fix a plane (too few, or on one scan line) take the plane of
+  /// their 3x3x3 neighbourhood when it is planar and passes through them.
+  bool neighborhood_fallback = true;
   /// Tile edge for pruning, metres.
   double tile_size = 32.0;
 };
@@ -94,6 +97,18 @@ class SurfelMap {
   void insert(const Cloud& world_points, const Vec3d& sensor_origin) {
     dirty_.clear();
     for (const Vec3f& pf : world_points) insert_point(pf.cast<double>());
+    for (std::uint32_t ci : dirty_) refit(ci);
+    prune(sensor_origin);
+  }
+
+  /// Add a keyframe as per-voxel moments (world frame): the statistics of every raw point at the
+  /// cost of one insertion per voxel. The odometry uses this when the map offers it.
+  void insert_moments(const std::vector<VoxelMoments>& blocks, const Vec3d& sensor_origin) {
+    dirty_.clear();
+    for (const VoxelMoments& b : blocks) {
+      if (!(b.n > 0.0f)) continue;
+      add_block(b.anchor.cast<double>(), b.n, b.sum.cast<double>(), b.outer().cast<double>());
+    }
     for (std::uint32_t ci : dirty_) refit(ci);
     prune(sensor_origin);
   }
@@ -219,20 +234,27 @@ class SurfelMap {
   }
 
   void insert_point(const Vec3d& p) {
-    const double sx = std::floor(p.x() * inv_v0_), sy = std::floor(p.y() * inv_v0_),
-                 sz = std::floor(p.z() * inv_v0_);
+    add_block(p, 1.0, Vec3d::Zero(), Mat3d::Zero());
+  }
+
+  /// Add n points with mean anchor + sum / n and second moments `outer` about the anchor.
+  void add_block(const Vec3d& anchor, double n, const Vec3d& sum, const Mat3d& outer) {
+    const double sx = std::floor(anchor.x() * inv_v0_), sy = std::floor(anchor.y() * inv_v0_),
+                 sz = std::floor(anchor.z() * inv_v0_);
     if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
       return;
     const std::int32_t vx = static_cast<std::int32_t>(sx), vy = static_cast<std::int32_t>(sy),
                        vz = static_cast<std::int32_t>(sz);
     const std::uint64_t vkey = pack_key_unchecked(vx, vy, vz);
+    const Vec3f mean = (anchor + sum / n).cast<float>();
     auto vit = voxels_.find(vkey);
     std::uint32_t si;
     if (vit != voxels_.end()) {
       Voxel& v = vit.value();
       if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return;
-      ++v.count;
-      v.mean += (p.cast<float>() - v.mean) / static_cast<float>(v.count);
+      const float nf = static_cast<float>(n);
+      v.mean += (mean - v.mean) * (nf / (static_cast<float>(v.count) + nf));
+      v.count += static_cast<std::uint32_t>(n);
       si = v.stats;
     } else {
       const std::int32_t f = cfg_.cell_factor;
@@ -240,22 +262,24 @@ class SurfelMap {
                          cz = detail::floor_div(vz, f);
       si = cell_for(cx, cy, cz);
       Voxel v;
-      v.mean = p.cast<float>();
-      v.count = 1;
+      v.mean = mean;
+      v.count = static_cast<std::uint32_t>(n);
       v.stats = si;
       voxels_.emplace(vkey, v);
       ++stats_[si].voxels;
     }
     CellStats& st = stats_[si];
-    const Vec3d d = p - st.origin;
-    st.n += 1.0;
-    st.sum += d;
-    st.xx[0] += d.x() * d.x();
-    st.xx[1] += d.x() * d.y();
-    st.xx[2] += d.x() * d.z();
-    st.xx[3] += d.y() * d.y();
-    st.xx[4] += d.y() * d.z();
-    st.xx[5] += d.z() * d.z();
+    const Vec3d d = anchor - st.origin;
+    // Shift the block's moments from its anchor to the cell corner.
+    const Mat3d o = outer + sum * d.transpose() + d * sum.transpose() + n * d * d.transpose();
+    st.n += n;
+    st.sum += sum + n * d;
+    st.xx[0] += o(0, 0);
+    st.xx[1] += o(0, 1);
+    st.xx[2] += o(0, 2);
+    st.xx[3] += o(1, 1);
+    st.xx[4] += o(1, 2);
+    st.xx[5] += o(2, 2);
     if (!st.dirty) {
       st.dirty = true;
       dirty_.push_back(si);
@@ -294,6 +318,20 @@ class SurfelMap {
                               static_cast<std::int32_t>(std::floor(p.z() * inv_tile_)));
   }
 
+  bool passes(const PlaneFit& f) const {
+    const double l0 = f.eigenvalues[0], l1 = f.eigenvalues[1];
+    return f.valid && f.planarity() >= cfg_.min_planarity && f.thickness() <= cfg_.max_thickness &&
+           l0 <= cfg_.max_flatness * cfg_.max_flatness * l1;
+  }
+
+  void set_surfel(Surfel& s, const PlaneFit& f, const Vec3d& origin, double quality_scale) const {
+    s.quality = static_cast<float>(f.planarity() * quality_scale);
+    s.normal = f.normal.cast<float>();
+    // Use the float-rounded normal for the offset so n . centroid + d == 0 holds exactly in use.
+    s.offset = -s.normal.cast<double>().dot(f.centroid + origin);
+    s.planar = true;
+  }
+
   void refit(std::uint32_t si) {
     CellStats& st = stats_[si];
     st.dirty = false;
@@ -301,18 +339,56 @@ class SurfelMap {
     if (it == cells_.end()) return;
     Surfel& s = it.value().surfel;
     s.planar = false;
-    if (st.n < cfg_.min_points || st.voxels < static_cast<std::uint32_t>(cfg_.min_voxels)) return;
+    if (st.n < 3.0) return;
     const PlaneFit f = fit_plane_from_moments(st.n, st.sum, st.outer());
-    if (!f.valid) return;
-    const double planarity = f.planarity();
-    s.quality = static_cast<float>(planarity);
-    s.normal = f.normal.cast<float>();
-    // Use the float-rounded normal for the offset so n . centroid + d == 0 holds exactly in use.
-    const Vec3d n = s.normal.cast<double>();
-    s.offset = -n.dot(f.centroid + st.origin);
-    const double l0 = f.eigenvalues[0], l1 = f.eigenvalues[1];
-    s.planar = planarity >= cfg_.min_planarity && f.thickness() <= cfg_.max_thickness &&
-               l0 <= cfg_.max_flatness * cfg_.max_flatness * l1;
+    const bool enough =
+        st.n >= cfg_.min_points && st.voxels >= static_cast<std::uint32_t>(cfg_.min_voxels);
+    if (enough && passes(f)) {
+      set_surfel(s, f, st.origin, 1.0);
+      return;
+    }
+    // Too few points, or they lie on a line (one scan ring crossing the cell): the plane is
+    // not determined by this cell alone. Fit the 3x3x3 neighbourhood's moments instead, and
+    // keep the result only if it is planar and passes through this cell's own points. A cell
+    // that is thick or curved on its own is not rescued.
+    if (!cfg_.neighborhood_fallback) return;
+    if (enough && f.valid && (f.thickness() > cfg_.max_thickness ||
+                              f.eigenvalues[0] > cfg_.max_flatness * cfg_.max_flatness *
+                                                     f.eigenvalues[1]))
+      return;
+    const VoxelKey c = unpack_key(st.key);
+    double n = 0.0;
+    Vec3d sum = Vec3d::Zero();
+    Mat3d outer = Mat3d::Zero();
+    std::uint32_t voxels = 0;
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz) {
+          const CellStats* nb = &st;
+          if (dx || dy || dz) {
+            const auto nit = cells_.find(pack_key_unchecked(c.x + dx, c.y + dy, c.z + dz));
+            if (nit == cells_.end()) continue;
+            nb = &stats_[nit->second.stats];
+          }
+          const Vec3d D = Vec3d(dx, dy, dz) * cell_size_;
+          n += nb->n;
+          sum += nb->sum + nb->n * D;
+          outer += nb->outer() + nb->sum * D.transpose() + D * nb->sum.transpose() +
+                   nb->n * D * D.transpose();
+          voxels += nb->voxels;
+        }
+    if (n < 2.0 * cfg_.min_points || voxels < 2u * static_cast<std::uint32_t>(cfg_.min_voxels))
+      return;
+    const PlaneFit g = fit_plane_from_moments(n, sum, outer);
+    if (!passes(g)) return;
+    // This cell's own points must lie on the neighbourhood's plane.
+    const Vec3d own_mean = st.sum / st.n;
+    const double spread = g.normal.dot(st.outer() * g.normal) / st.n -
+                          std::pow(g.normal.dot(own_mean), 2.0);
+    if (std::abs(g.normal.dot(own_mean - g.centroid)) > cfg_.max_thickness ||
+        spread > cfg_.max_thickness * cfg_.max_thickness)
+      return;
+    set_surfel(s, g, st.origin, 0.5);
   }
 
   void prune(const Vec3d& origin) {

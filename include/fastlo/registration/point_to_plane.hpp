@@ -155,6 +155,8 @@ class PointToPlaneIcp {
     res.status = RegistrationStatus::kMaxIterations;
     detail::NormalEquations ne;
     double gate = cfg_.max_correspondence_distance;
+    Vec3d t_prev2 = t;
+    Mat3d R_prev2 = R;
     for (int it = 0; it < cfg_.max_iterations; ++it) {
       // Pass 1: correspondences, residuals and Jacobians at the current pose.
       red_.for_each_chunk(nchunks, [&](std::size_t c) {
@@ -208,6 +210,8 @@ class PointToPlaneIcp {
         res.pose = initial;
         return res;
       }
+      const Vec3d t_prev = t;
+      const Mat3d R_prev = R;
       t += delta.head<3>();
       R = so3::exp(delta.tail<3>()) * R;
       if (delta.head<3>().norm() < cfg_.translation_tolerance &&
@@ -215,6 +219,17 @@ class PointToPlaneIcp {
         res.status = RegistrationStatus::kConverged;
         break;
       }
+      // A correspondence set that flips between two states makes the iterate alternate between
+      // two poses; once it is back where it was two steps ago, stop half-way between them.
+      if (it >= 2 && (t - t_prev2).norm() < 0.1 * cfg_.translation_tolerance &&
+          so3::log(R * R_prev2.transpose()).norm() < 0.1 * cfg_.rotation_tolerance) {
+        t = 0.5 * (t + t_prev);
+        R = so3::exp(0.5 * so3::log(R * R_prev.transpose())) * R_prev;
+        res.status = RegistrationStatus::kConverged;
+        break;
+      }
+      t_prev2 = t_prev;
+      R_prev2 = R_prev;
     }
     res.pose.linear() = so3::normalize(R);
     res.pose.translation() = t;

@@ -1,0 +1,611 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// KdTreePlaneMap: the k-nearest-neighbour plane policy, on nanoflann 1.4.3 KD-trees.
+///
+/// What it answers: for a query q, the plane fitted by PCA to the k map points nearest q's
+/// nearest map point (the classic LOAM / FAST-LIO "k-NN plane", no voxel quantisation of the
+/// surface), with the same quality semantics as SurfelMap: quality = planarity (l1 - l0) / l2
+/// (ascending eigenvalues, Surfel-LIO arXiv 2512.03397), non-planar neighbourhoods rejected.
+///
+/// Why it is not one tree rebuilt per keyframe (what the reference does, ~22 ms a frame):
+/// - Storage: one point per `voxel_size` voxel (the first one seen), so re-observed surfaces
+///   do not grow the map and insert() is a hash-set test per point.
+/// - Chunks: the map is cut into cubes of edge `chunk_size`; each owns a static nanoflann tree
+///   over its first `built` points plus a short unindexed tail of at most `rebuild_pending`
+///   newer points that queries scan linearly. A chunk's tree is rebuilt only when its tail
+///   overflows, so a keyframe costs the rebuild of the chunks that received many new points,
+///   not of the whole map. After each build the chunk's arrays are permuted into the tree's
+///   leaf order (nanoflann's public vAcc becomes the identity), so a leaf is contiguous memory.
+/// - Planes are cached per map point (`cache_planes`, default): at insert time every new point
+///   gets its k-NN plane, and every older point whose k-NN ball the new point entered (found
+///   among the new point's own k neighbours, using the cached k-th neighbour distance) is
+///   refitted. match() is then one bounded 1-NN search plus a table read. With
+///   `cache_planes = false` match() runs the k-NN search and the 3x3 eigen solve
+///   (SelfAdjointEigenSolver::computeDirect) itself: exact for the query, ~3x slower.
+///
+/// Neighbour searches cross chunk faces: the query's own chunk is searched first, then each
+/// adjacent chunk whose face (and tight bounding box) is nearer than the current k-th distance;
+/// `chunk_size` must therefore be >= `max_neighbor_distance`.
+///
+/// Pruning, at the start of insert(): chunks whose bounding box lies wholly beyond `max_range`
+/// of the new sensor origin are dropped (cost O(number of chunks), independent of the number of
+/// points); chunks straddling the range sphere are filtered point by point and re-indexed (cost
+/// O(points in those chunks)). Incoming points beyond `max_range` are not inserted. So after
+/// insert() no map point is farther than max_range from the latest origin.
+///
+/// Determinism: no hash-table iteration order reaches a result; the same inserts in the same
+/// order give bit-identical matches. The class is move-only (the trees reference their chunk).
+#include <fastlo/core/plane.hpp>
+#include <fastlo/core/types.hpp>
+#include <fastlo/core/voxel_key.hpp>
+
+#include <nanoflann.hpp>
+#include <tsl/robin_map.h>
+#include <tsl/robin_set.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace fastlo::correspondence {
+
+/// KdTreePlaneMap's configuration (a plain aggregate; defaults suit KITTI HDL-64 at 10 Hz).
+struct KdTreePlaneMapConfig {
+  /// Map points are voxel-downsampled: at most one point (the first seen) per voxel of this edge.
+  double voxel_size = 0.5;
+  /// Points farther than this from the latest sensor origin are pruned (metres).
+  double max_range = 100.0;
+  /// Neighbours per plane fit (3 <= k <= KdTreePlaneMap::kMaxK).
+  int k = 5;
+  /// All k neighbours must lie within this of the point they are searched around, and a query
+  /// within this of its nearest map point (metres).
+  double max_neighbor_distance = 1.0;
+  /// Planarity test on the eigenvalues l0 <= l1 <= l2 of the neighbours' covariance:
+  /// thickness sqrt(l0) <= max_plane_thickness (metres), flatness sqrt(l0 / l1) <= max_flatness
+  /// (the normal's tilt uncertainty, ~ noise / extent; rejects blobs and, noise-aware, collinear
+  /// sets whose l1 is noise-sized) and (l1 - l0) / l2 >= min_planarity. With k = 5 the latter
+  /// does not separate blobs from planes (measured: floor and ball have the same distribution,
+  /// median ~0.35), so it defaults to 0 and flatness does the work; quality reports it anyway.
+  double max_plane_thickness = 0.1;
+  double max_flatness = 0.2;
+  double min_planarity = 0.0;
+  /// Edge of the cubic chunks that own one KD-tree each (metres; rounded to a whole number of
+  /// voxels, >= max_neighbor_distance).
+  double chunk_size = 8.0;
+  /// nanoflann leaf size (see bench/kdtree_plane.cpp for the measured optimum).
+  int leaf_size = 16;
+  /// A chunk's tree is rebuilt once more than this many points wait, unindexed, in its tail.
+  int rebuild_pending = 32;
+  /// Cache one plane per map point at insert time (fast match) instead of fitting per query.
+  bool cache_planes = true;
+};
+
+namespace detail::kdtree_plane {
+
+struct MixHash {
+  std::size_t operator()(std::uint64_t k) const noexcept {
+    return static_cast<std::size_t>(mix64(k));
+  }
+};
+
+inline std::int32_t floor_div(std::int32_t a, std::int32_t b) {
+  const std::int32_t q = a / b;
+  return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
+}
+
+/// Plane cached for one map point. quality < 0: no valid plane.
+struct CachedPlane {
+  float nx = 0.0f, ny = 0.0f, nz = 1.0f;
+  float quality = -1.0f;
+  double offset = 0.0;
+  /// Squared distance of the k-th neighbour of the fit (max_neighbor_distance^2 when fewer
+  /// than k were found): a new point nearer than this changes the fit.
+  float reach2 = 0.0f;
+  std::uint8_t state = 0;
+};
+enum PlaneState : std::uint8_t { kFitted = 0, kNew = 1, kFresh = 2, kStale = 3 };
+
+/// nanoflann dataset adaptor over the indexed prefix of a chunk's points.
+struct ChunkCloud {
+  const Vec3f* data = nullptr;
+  std::size_t n = 0;
+  std::size_t kdtree_get_point_count() const { return n; }
+  float kdtree_get_pt(std::uint32_t i, std::size_t d) const { return data[i][d]; }
+  template <class Box>
+  bool kdtree_get_bbox(Box&) const {
+    return false;
+  }
+};
+
+using Tree = nanoflann::KDTreeSingleIndexAdaptor<
+    nanoflann::L2_Simple_Adaptor<float, ChunkCloud, float, std::uint32_t>, ChunkCloud, 3,
+    std::uint32_t>;
+
+struct Chunk {
+  VoxelKey key;
+  /// [0, built) in tree leaf order, [built, size) the unindexed tail.
+  Cloud points;
+  std::vector<CachedPlane> planes;
+  std::uint32_t built = 0;
+  Vec3f lo = Vec3f::Constant(std::numeric_limits<float>::max());
+  Vec3f hi = Vec3f::Constant(std::numeric_limits<float>::lowest());
+  bool touched = false;   // received new points in the current insert()
+  bool rebuilt = false;   // re-indexed in the current insert()
+  ChunkCloud cloud;       // the tree keeps a reference: a Chunk never moves (held by unique_ptr)
+  std::unique_ptr<Tree> tree;
+
+  void expand(const Vec3f& p) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  void recompute_box() {
+    lo = Vec3f::Constant(std::numeric_limits<float>::max());
+    hi = Vec3f::Constant(std::numeric_limits<float>::lowest());
+    for (const Vec3f& p : points) expand(p);
+  }
+  /// Squared distance from q to the tight bounding box (0 inside).
+  float box_dist2(const float* q) const {
+    float d2 = 0.0f;
+    for (int a = 0; a < 3; ++a) {
+      const float e = std::max({lo[a] - q[a], 0.0f, q[a] - hi[a]});
+      d2 += e * e;
+    }
+    return d2;
+  }
+};
+
+/// 1-NN result set bounded by an initial radius (nanoflann ResultSet interface) that
+/// accumulates over several chunks; `current` names the chunk being searched.
+struct NearestSet {
+  float best2;
+  std::uint32_t index = 0;
+  const Chunk* current = nullptr;
+  const Chunk* chunk = nullptr;
+  explicit NearestSet(float radius2) : best2(radius2) {}
+  std::size_t size() const { return chunk != nullptr ? 1 : 0; }
+  bool full() const { return true; }
+  float worstDist() const { return best2; }
+  bool addPoint(float d2, std::uint32_t i) {
+    if (d2 < best2) {
+      best2 = d2;
+      index = i;
+      chunk = current;
+    }
+    return true;
+  }
+};
+
+/// Bounded k-NN result set that accumulates over several chunks (nanoflann ResultSet
+/// interface); `current` names the chunk being searched.
+template <int MaxK>
+struct KnnSet {
+  int k;
+  float radius2;
+  int count = 0;
+  const Chunk* current = nullptr;
+  float d2[MaxK];
+  const Chunk* chunk[MaxK];
+  std::uint32_t index[MaxK];
+  KnnSet(int k_, float radius2_) : k(k_), radius2(radius2_) {}
+  std::size_t size() const { return static_cast<std::size_t>(count); }
+  bool full() const { return count == k; }
+  float worstDist() const { return count < k ? radius2 : d2[k - 1]; }
+  bool addPoint(float d, std::uint32_t i) {
+    if (!(d < worstDist())) return true;
+    int j = count < k ? count++ : k - 1;
+    for (; j > 0 && d2[j - 1] > d; --j) {
+      d2[j] = d2[j - 1];
+      chunk[j] = chunk[j - 1];
+      index[j] = index[j - 1];
+    }
+    d2[j] = d;
+    chunk[j] = current;
+    index[j] = i;
+    return true;
+  }
+};
+
+}  // namespace detail::kdtree_plane
+
+class KdTreePlaneMap {
+ public:
+  using Config = KdTreePlaneMapConfig;
+  /// Upper bound on Config::k (fixed-size result sets keep match() allocation-free).
+  static constexpr int kMaxK = 32;
+
+  explicit KdTreePlaneMap(const Config& cfg = {}) : cfg_(cfg) {
+    auto fail = [](const std::string& what) {
+      throw std::invalid_argument(
+          "fastlo::correspondence::KdTreePlaneMap (correspondence/kdtree_plane.hpp): Config::" +
+          what);
+    };
+    auto positive = [](double v) { return std::isfinite(v) && v > 0.0; };
+    if (!positive(cfg_.voxel_size)) fail("voxel_size must be > 0");
+    if (!positive(cfg_.max_range)) fail("max_range must be > 0");
+    if (cfg_.k < 3 || cfg_.k > kMaxK) fail("k must be in [3, 32], got " + std::to_string(cfg_.k));
+    if (!positive(cfg_.max_neighbor_distance)) fail("max_neighbor_distance must be > 0");
+    if (!positive(cfg_.max_plane_thickness)) fail("max_plane_thickness must be > 0");
+    if (!positive(cfg_.max_flatness)) fail("max_flatness must be > 0");
+    if (!(cfg_.min_planarity >= 0.0 && cfg_.min_planarity <= 1.0))
+      fail("min_planarity must be in [0, 1]");
+    if (cfg_.leaf_size < 1) fail("leaf_size must be >= 1");
+    if (cfg_.rebuild_pending < 0) fail("rebuild_pending must be >= 0");
+    if (!positive(cfg_.chunk_size)) fail("chunk_size must be > 0");
+    inv_voxel_ = 1.0 / cfg_.voxel_size;
+    const double vpc = std::max(1.0, std::round(cfg_.chunk_size / cfg_.voxel_size));
+    if (vpc > 65536.0) fail("chunk_size / voxel_size must be <= 65536");
+    vpc_ = static_cast<std::int32_t>(vpc);
+    chunk_edge_ = vpc * cfg_.voxel_size;
+    if (chunk_edge_ < cfg_.max_neighbor_distance)
+      fail("chunk_size (rounded to whole voxels) must be >= max_neighbor_distance");
+    radius2_ = static_cast<float>(cfg_.max_neighbor_distance * cfg_.max_neighbor_distance);
+  }
+
+  KdTreePlaneMap(const KdTreePlaneMap&) = delete;
+  KdTreePlaneMap& operator=(const KdTreePlaneMap&) = delete;
+  KdTreePlaneMap(KdTreePlaneMap&&) noexcept = default;
+  KdTreePlaneMap& operator=(KdTreePlaneMap&&) noexcept = default;
+  ~KdTreePlaneMap() = default;
+
+  const Config& config() const { return cfg_; }
+
+  /// Add a keyframe's points (world frame): prune beyond max_range of sensor_origin, keep the
+  /// first point of every new voxel, re-index overflowing chunks, fit the affected planes.
+  /// Non-finite points are skipped. Throws std::invalid_argument for a non-finite origin.
+  void insert(const Cloud& world_points, const Vec3d& sensor_origin) {
+    if (!sensor_origin.allFinite())
+      throw std::invalid_argument(
+          "fastlo::correspondence::KdTreePlaneMap::insert (correspondence/kdtree_plane.hpp): "
+          "sensor_origin is not finite");
+    prune(sensor_origin);
+    append(world_points, sensor_origin);
+    for (auto& c : chunks_) {
+      c->cloud.data = c->points.data();
+      c->rebuilt = false;
+      if (c->points.size() - c->built > static_cast<std::size_t>(cfg_.rebuild_pending))
+        rebuild(*c);
+    }
+    if (cfg_.cache_planes) refit_planes();
+    for (auto& c : chunks_) c->touched = false;
+  }
+
+  /// The plane of the k-NN neighbourhood at q, or false when q is farther than
+  /// max_neighbor_distance from the map or the neighbourhood is not planar.
+  bool match(const Vec3f& q, PlaneMatch& out) const {
+    if (chunks_.empty() || !q.allFinite()) return false;
+    if (cfg_.cache_planes) {
+      detail::kdtree_plane::NearestSet best(radius2_);
+      visit(q, [&] { return static_cast<double>(best.best2); },
+            [&](const detail::kdtree_plane::Chunk& c) { nearest_in(c, q.data(), best); });
+      if (best.chunk == nullptr) return false;
+      const auto& pl = best.chunk->planes[best.index];
+      if (!(pl.quality >= 0.0f)) return false;
+      out.normal = Vec3d(pl.nx, pl.ny, pl.nz);
+      out.offset = pl.offset;
+      out.quality = pl.quality;
+      return true;
+    }
+    detail::kdtree_plane::KnnSet<kMaxK> knn(cfg_.k, radius2_);
+    knn_search(q, knn);
+    detail::kdtree_plane::CachedPlane pl;
+    if (!fit(knn, pl)) return false;
+    out.normal = Vec3d(pl.nx, pl.ny, pl.nz);
+    out.offset = pl.offset;
+    out.quality = pl.quality;
+    return true;
+  }
+
+  /// Number of stored map points (occupied voxels).
+  std::size_t size() const { return size_; }
+  bool empty() const { return size_ == 0; }
+  /// Number of chunks (each with its own tree), for inspection and benchmarks.
+  std::size_t chunk_count() const { return chunks_.size(); }
+  void clear() {
+    chunks_.clear();
+    chunk_index_.clear();
+    voxels_.clear();
+    size_ = 0;
+  }
+
+  /// The map points (world frame), chunk by chunk in creation order, e.g. for export.
+  Cloud points() const {
+    Cloud out;
+    out.reserve(size_);
+    for (const auto& c : chunks_) out.insert(out.end(), c->points.begin(), c->points.end());
+    return out;
+  }
+
+ private:
+  using Chunk = detail::kdtree_plane::Chunk;
+  using CachedPlane = detail::kdtree_plane::CachedPlane;
+  template <int N>
+  using KnnSet = detail::kdtree_plane::KnnSet<N>;
+
+  const Chunk* find_chunk(std::int32_t x, std::int32_t y, std::int32_t z) const {
+    const VoxelKey k{x, y, z};
+    if (!key_in_range(k)) return nullptr;
+    const auto it = chunk_index_.find(pack_key(k));
+    return it == chunk_index_.end() ? nullptr : chunks_[it->second].get();
+  }
+
+  /// Calls search(chunk) on q's own chunk, then on every adjacent chunk whose face is nearer
+  /// than bound() (which the searches shrink). Neighbours beyond one chunk are never needed
+  /// because bound() <= max_neighbor_distance^2 <= chunk edge^2.
+  template <class Bound, class Search>
+  void visit(const Vec3f& q, Bound&& bound, Search&& search) const {
+    const VoxelKey vk = voxel_key(q, inv_voxel_);
+    if (!key_in_range(vk)) return;
+    const std::int32_t cx = detail::kdtree_plane::floor_div(vk.x, vpc_),
+                       cy = detail::kdtree_plane::floor_div(vk.y, vpc_),
+                       cz = detail::kdtree_plane::floor_div(vk.z, vpc_);
+    if (const Chunk* c = find_chunk(cx, cy, cz)) search(*c);
+    // Squared distances from q to the lower / upper face on each axis.
+    double face[3][3];
+    const std::int32_t ck[3] = {cx, cy, cz};
+    for (int a = 0; a < 3; ++a) {
+      const double lo = static_cast<double>(ck[a]) * chunk_edge_;
+      const double dl = std::max(0.0, static_cast<double>(q[a]) - lo);
+      const double dh = std::max(0.0, lo + chunk_edge_ - static_cast<double>(q[a]));
+      face[a][0] = dl * dl;
+      face[a][1] = 0.0;
+      face[a][2] = dh * dh;
+    }
+    for (int ox = -1; ox <= 1; ++ox) {
+      const double ex = face[0][ox + 1];
+      if (ex >= bound()) continue;
+      for (int oy = -1; oy <= 1; ++oy) {
+        const double ey = ex + face[1][oy + 1];
+        if (ey >= bound()) continue;
+        for (int oz = -1; oz <= 1; ++oz) {
+          if (ox == 0 && oy == 0 && oz == 0) continue;
+          const double ez = ey + face[2][oz + 1];
+          if (ez >= bound()) continue;
+          if (const Chunk* c = find_chunk(cx + ox, cy + oy, cz + oz)) search(*c);
+        }
+      }
+    }
+  }
+
+  /// 1-NN of q in chunk c (tree, then tail), improving `best`.
+  static void nearest_in(const Chunk& c, const float* q, detail::kdtree_plane::NearestSet& best) {
+    if (!(c.box_dist2(q) < best.best2)) return;
+    best.current = &c;
+    if (c.built > 0) c.tree->findNeighbors(best, q, nanoflann::SearchParams());
+    const std::size_t n = c.points.size();
+    for (std::size_t i = c.built; i < n; ++i) {
+      const Vec3f& p = c.points[i];
+      const float dx = p.x() - q[0], dy = p.y() - q[1], dz = p.z() - q[2];
+      best.addPoint(dx * dx + dy * dy + dz * dz, static_cast<std::uint32_t>(i));
+    }
+  }
+
+  /// k-NN of q in chunk c (tree, then tail), accumulating into knn.
+  template <int N>
+  static void knn_in(const Chunk& c, const float* q, KnnSet<N>& knn) {
+    if (!(c.box_dist2(q) < knn.worstDist())) return;
+    knn.current = &c;
+    if (c.built > 0) c.tree->findNeighbors(knn, q, nanoflann::SearchParams());
+    const std::size_t n = c.points.size();
+    for (std::size_t i = c.built; i < n; ++i) {
+      const Vec3f& p = c.points[i];
+      const float dx = p.x() - q[0], dy = p.y() - q[1], dz = p.z() - q[2];
+      knn.addPoint(dx * dx + dy * dy + dz * dz, static_cast<std::uint32_t>(i));
+    }
+  }
+
+  template <int N>
+  void knn_search(const Vec3f& q, KnnSet<N>& knn) const {
+    visit(q, [&] { return static_cast<double>(knn.worstDist()); },
+          [&](const Chunk& c) { knn_in(c, q.data(), knn); });
+  }
+
+  /// PCA plane of the k neighbours in knn; false (and quality -1) unless all k were found and
+  /// the neighbourhood passes the planarity test. Sets reach2 either way.
+  template <int N>
+  bool fit(const KnnSet<N>& knn, CachedPlane& pl) const {
+    pl.quality = -1.0f;
+    pl.reach2 = knn.count < cfg_.k ? radius2_ : knn.d2[cfg_.k - 1];
+    if (knn.count < cfg_.k) return false;
+    // Moments relative to the nearest neighbour keep float-sized world coordinates exact.
+    const Vec3d ref = knn.chunk[0]->points[knn.index[0]].template cast<double>();
+    Vec3d sum = Vec3d::Zero();
+    Mat3d outer = Mat3d::Zero();
+    for (int j = 0; j < knn.count; ++j) {
+      const Vec3d d = knn.chunk[j]->points[knn.index[j]].template cast<double>() - ref;
+      sum += d;
+      outer.noalias() += d * d.transpose();
+    }
+    const PlaneFit f = fit_plane_from_moments(static_cast<double>(knn.count), sum, outer);
+    if (!f.valid) return false;
+    const double planarity = f.planarity();
+    const double l0 = f.eigenvalues[0], l1 = f.eigenvalues[1];
+    if (!(f.thickness() <= cfg_.max_plane_thickness && planarity >= cfg_.min_planarity &&
+          l0 <= cfg_.max_flatness * cfg_.max_flatness * l1))
+      return false;
+    const Eigen::Vector3f nf = f.normal.cast<float>();
+    pl.nx = nf.x();
+    pl.ny = nf.y();
+    pl.nz = nf.z();
+    // Offset from the float-rounded normal so that n . centroid + d == 0 holds in use.
+    pl.offset = -nf.cast<double>().dot(f.centroid + ref);
+    pl.quality = static_cast<float>(planarity);
+    return true;
+  }
+
+  /// Fit the plane of point i of chunk c from its own k-NN.
+  template <int N>
+  void refit_point(Chunk& c, std::uint32_t i, KnnSet<N>& knn) const {
+    knn.count = 0;
+    knn_search(c.points[i], knn);
+    fit(knn, c.planes[i]);
+  }
+
+  void refit_planes() {
+    using detail::kdtree_plane::kFitted;
+    using detail::kdtree_plane::kFresh;
+    using detail::kdtree_plane::kNew;
+    using detail::kdtree_plane::kStale;
+    work_.clear();
+    stale_.clear();
+    // New points: in re-indexed chunks anywhere, otherwise only in the tail.
+    for (auto& c : chunks_) {
+      if (!c->touched) continue;
+      const std::uint32_t start = c->rebuilt ? 0u : c->built;
+      for (std::uint32_t i = start; i < c->points.size(); ++i)
+        if (c->planes[i].state == kNew) work_.emplace_back(c.get(), i);
+    }
+    KnnSet<kMaxK> knn(cfg_.k, radius2_);
+    for (auto& [c, i] : work_) {
+      refit_point(*c, i, knn);
+      c->planes[i].state = kFresh;
+      const Vec3f& p = c->points[i];
+      // Older neighbours whose k-NN ball p entered get refitted (the k-NN relation is nearly
+      // symmetric, so p's own neighbours are where they are).
+      for (int j = 0; j < knn.count; ++j) {
+        Chunk* nc = const_cast<Chunk*>(knn.chunk[j]);
+        CachedPlane& np = nc->planes[knn.index[j]];
+        if (np.state != kFitted) continue;
+        if ((nc->points[knn.index[j]] - p).squaredNorm() < np.reach2) {
+          np.state = kStale;
+          stale_.emplace_back(nc, knn.index[j]);
+        }
+      }
+    }
+    for (auto& [c, i] : work_) c->planes[i].state = kFitted;
+    for (auto& [c, i] : stale_) {
+      refit_point(*c, i, knn);
+      c->planes[i].state = kFitted;
+    }
+  }
+
+  Chunk& chunk_for(const VoxelKey& ck) {
+    const std::uint64_t key = pack_key(ck);
+    const auto it = chunk_index_.find(key);
+    if (it != chunk_index_.end()) return *chunks_[it->second];
+    chunk_index_.emplace(key, static_cast<std::uint32_t>(chunks_.size()));
+    chunks_.push_back(std::make_unique<Chunk>());
+    Chunk& c = *chunks_.back();
+    c.key = ck;
+    c.tree = std::make_unique<detail::kdtree_plane::Tree>(
+        3, c.cloud,
+        nanoflann::KDTreeSingleIndexAdaptorParams(
+            static_cast<std::size_t>(cfg_.leaf_size),
+            nanoflann::KDTreeSingleIndexAdaptorFlags::SkipInitialBuildIndex));
+    return c;
+  }
+
+  void append(const Cloud& pts, const Vec3d& origin) {
+    const double r2 = cfg_.max_range * cfg_.max_range;
+    Chunk* last = nullptr;
+    VoxelKey last_key{};
+    for (const Vec3f& p : pts) {
+      if (!p.allFinite() || (p.cast<double>() - origin).squaredNorm() > r2) continue;
+      const VoxelKey vk = voxel_key(p, inv_voxel_);
+      if (!key_in_range(vk) || !voxels_.insert(pack_key(vk)).second) continue;
+      const VoxelKey ck{detail::kdtree_plane::floor_div(vk.x, vpc_),
+                        detail::kdtree_plane::floor_div(vk.y, vpc_),
+                        detail::kdtree_plane::floor_div(vk.z, vpc_)};
+      if (last == nullptr || ck != last_key) {
+        last = &chunk_for(ck);
+        last_key = ck;
+      }
+      last->points.push_back(p);
+      CachedPlane pl;
+      pl.state = detail::kdtree_plane::kNew;
+      last->planes.push_back(pl);
+      last->expand(p);
+      last->touched = true;
+      ++size_;
+    }
+  }
+
+  /// Index all points of c and permute its arrays into leaf order.
+  void rebuild(Chunk& c) {
+    const std::size_t n = c.points.size();
+    c.built = static_cast<std::uint32_t>(n);
+    c.cloud.data = c.points.data();
+    c.cloud.n = n;
+    c.rebuilt = true;
+    c.tree->buildIndex();
+    auto& order = c.tree->vAcc;
+    scratch_points_.resize(n);
+    scratch_planes_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      scratch_points_[i] = c.points[order[i]];
+      scratch_planes_[i] = c.planes[order[i]];
+    }
+    std::copy(scratch_points_.begin(), scratch_points_.end(), c.points.begin());
+    std::copy(scratch_planes_.begin(), scratch_planes_.end(), c.planes.begin());
+    for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<std::uint32_t>(i);
+  }
+
+  void prune(const Vec3d& origin) {
+    const double r2 = cfg_.max_range * cfg_.max_range;
+    bool dropped = false;
+    std::size_t keep = 0;
+    for (std::size_t ci = 0; ci < chunks_.size(); ++ci) {
+      Chunk& c = *chunks_[ci];
+      const Vec3d lo = c.lo.cast<double>(), hi = c.hi.cast<double>();
+      const Vec3d nearest = origin.cwiseMax(lo).cwiseMin(hi);
+      const Vec3d farthest = (origin - lo).cwiseAbs().cwiseMax((hi - origin).cwiseAbs());
+      if (c.points.empty() || (nearest - origin).squaredNorm() > r2) {
+        for (const Vec3f& p : c.points) voxels_.erase(pack_key(voxel_key(p, inv_voxel_)));
+        size_ -= c.points.size();
+        dropped = true;
+        continue;
+      }
+      if (farthest.squaredNorm() > r2) filter(c, origin, r2);
+      if (keep != ci) chunks_[keep] = std::move(chunks_[ci]);
+      ++keep;
+    }
+    if (!dropped) return;
+    chunks_.resize(keep);
+    chunk_index_.clear();
+    for (std::size_t ci = 0; ci < chunks_.size(); ++ci)
+      chunk_index_.emplace(pack_key(chunks_[ci]->key), static_cast<std::uint32_t>(ci));
+  }
+
+  /// Remove the points of c beyond the range sphere; the chunk is re-indexed from scratch.
+  void filter(Chunk& c, const Vec3d& origin, double r2) {
+    std::size_t w = 0;
+    const std::size_t n = c.points.size();
+    for (std::size_t i = 0; i < n; ++i) {
+      if ((c.points[i].cast<double>() - origin).squaredNorm() > r2) {
+        voxels_.erase(pack_key(voxel_key(c.points[i], inv_voxel_)));
+        continue;
+      }
+      c.points[w] = c.points[i];
+      c.planes[w] = c.planes[i];
+      ++w;
+    }
+    if (w == n) return;
+    size_ -= n - w;
+    c.points.resize(w);
+    c.planes.resize(w);
+    c.recompute_box();
+    c.built = 0;
+    c.cloud.data = c.points.data();
+  }
+
+  Config cfg_;
+  double inv_voxel_ = 2.0;
+  double chunk_edge_ = 8.0;
+  std::int32_t vpc_ = 16;
+  float radius2_ = 1.0f;
+  std::size_t size_ = 0;
+  std::vector<std::unique_ptr<Chunk>> chunks_;
+  tsl::robin_map<std::uint64_t, std::uint32_t, detail::kdtree_plane::MixHash> chunk_index_;
+  /// Occupied voxels of the whole map (dedup on insert; erased with their point).
+  tsl::robin_set<std::uint64_t, detail::kdtree_plane::MixHash> voxels_;
+  std::vector<std::pair<Chunk*, std::uint32_t>> work_, stale_;
+  Cloud scratch_points_;
+  std::vector<CachedPlane> scratch_planes_;
+};
+
+}  // namespace fastlo::correspondence

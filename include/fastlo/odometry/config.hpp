@@ -1,0 +1,60 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// The odometry pipeline's configuration: plain aggregates with defaults for KITTI (HDL-64E,
+/// 10 Hz, ~120k points a sweep); mid360() gives defaults for a Livox MID360.
+#include <fastlo/registration/point_to_plane.hpp>
+
+namespace fastlo {
+
+/// Where per-point times for deskewing come from.
+enum class TimeSource {
+  kAuto,     ///< the point type's time when it has one, else the azimuth if `spinning`
+  kPoint,    ///< the point type's time field (required)
+  kAzimuth,  ///< computed from the azimuth (spinning sensors)
+  kNone      ///< no per-point time: deskew is off
+};
+
+struct PipelineConfig {
+  /// Range crop, metres from the sensor.
+  double min_range = 2.0;
+  double max_range = 100.0;
+  /// Frame voxel (the map's input) and the coarser voxel of the points that are registered.
+  double voxel_size = 0.5;
+  double source_voxel_size = 1.5;
+  /// Raw points per frame voxel whose statistics reach the map (maps that take moments).
+  int max_points_per_voxel = 20;
+  /// Motion compensation of each sweep with the constant-velocity model.
+  bool deskew = true;
+  TimeSource time_source = TimeSource::kAuto;
+  /// The sensor spins (azimuth gives time when points carry none).
+  bool spinning = true;
+  /// Sweep / frame period, seconds (when the caller gives no stamps).
+  double frame_period = 0.1;
+  /// A new keyframe (map update) after this much motion since the last one.
+  double keyframe_distance = 0.5;
+  double keyframe_angle_deg = 5.0;
+  /// Fewer points than this after preprocessing: the frame is not registered.
+  std::size_t min_points = 100;
+  /// Registration results that move this far from the prediction are rejected (metres, rad).
+  double max_prediction_deviation = 5.0;
+  double max_prediction_deviation_rot = 0.5;
+  RegistrationConfig registration{};
+};
+
+/// Defaults for a Livox MID360 (~20k points a scan, 0.1-40 m, non-repetitive, 10 Hz).
+inline PipelineConfig mid360_pipeline() {
+  PipelineConfig c;
+  c.min_range = 0.3;
+  c.max_range = 40.0;
+  c.voxel_size = 0.25;
+  c.source_voxel_size = 0.5;
+  c.spinning = false;
+  c.keyframe_distance = 0.3;
+  c.keyframe_angle_deg = 5.0;
+  c.min_points = 50;
+  c.registration.max_correspondence_distance = 0.5;
+  c.registration.min_correspondence_distance = 0.05;
+  return c;
+}
+
+}  // namespace fastlo

@@ -1,0 +1,339 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// fastlo::Odometry<Point, Map, Kernel>: scans in, poses out.
+///
+/// Per frame: (1) one pass over every raw point: finite check, range crop, voxel hash at
+/// `voxel_size` keeping the first point per voxel with its time; (2) deskew of those points with
+/// the constant-velocity motion; (3) a second, coarser voxel pass (`source_voxel_size`) gives the
+/// points to register; (4) constant-velocity prediction; (5) point-to-plane ICP against the map
+/// (Map policy) with IRLS weights (Kernel policy); (6) on keyframes, the deskewed frame points go
+/// into the map in the world frame, and the map prunes what is out of range.
+///
+/// Poses are T_world_sensor in double, world = the first scan's sensor frame. When registration
+/// fails the pose falls back to the prediction and the result says so; a pose is never NaN.
+/// Only this front end is templated on the point type: everything after step (1) works on
+/// fastlo::Cloud.
+#include <fastlo/core/lie.hpp>
+#include <fastlo/core/types.hpp>
+#include <fastlo/core/voxel_key.hpp>
+#include <fastlo/correspondence/concept.hpp>
+#include <fastlo/correspondence/surfel_map.hpp>
+#include <fastlo/detail/voxel_index_table.hpp>
+#include <fastlo/kernel/concept.hpp>
+#include <fastlo/kernel/huber.hpp>
+#include <fastlo/odometry/config.hpp>
+#include <fastlo/point/traits.hpp>
+#include <fastlo/preprocess/deskew.hpp>
+#include <fastlo/preprocess/voxel_downsample.hpp>
+#include <fastlo/registration/point_to_plane.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <type_traits>
+#include <vector>
+
+namespace fastlo {
+
+enum class FrameStatus {
+  kFirstFrame,      ///< the first frame: pose is identity, the map starts here
+  kTracked,         ///< registered to the map
+  kDegenerate,      ///< registered, but some direction was unconstrained and kept at prediction
+  kPredictionOnly,  ///< registration failed or was rejected; pose = constant-velocity prediction
+  kTooFewPoints     ///< too few valid points to register; pose = prediction, map untouched
+};
+
+inline const char* to_string(FrameStatus s) {
+  switch (s) {
+    case FrameStatus::kFirstFrame: return "first_frame";
+    case FrameStatus::kTracked: return "tracked";
+    case FrameStatus::kDegenerate: return "degenerate";
+    case FrameStatus::kPredictionOnly: return "prediction_only";
+    case FrameStatus::kTooFewPoints: return "too_few_points";
+  }
+  return "unknown";
+}
+
+struct FrameTiming {
+  double preprocess_ms = 0.0;  ///< crop, voxel passes, deskew
+  double register_ms = 0.0;    ///< prediction + ICP
+  double map_ms = 0.0;         ///< keyframe insertion and pruning
+  double total_ms = 0.0;
+};
+
+struct FrameResult {
+  std::size_t index = 0;
+  /// T_world_sensor at the sweep's reference time: the middle of its time span.
+  SE3d pose = SE3d::Identity();
+  /// Body-frame velocity (rho, phi) per second, from the last two poses.
+  Vec6d velocity = Vec6d::Zero();
+  FrameStatus status = FrameStatus::kFirstFrame;
+  RegistrationResult registration;
+  bool keyframe = false;
+  bool degenerate = false;
+  /// True when the registered pose was rejected (too far from the prediction).
+  bool rejected = false;
+  std::size_t raw_points = 0;     ///< points handed in
+  std::size_t invalid_points = 0; ///< non-finite or outside the range crop
+  std::size_t frame_points = 0;   ///< after the frame voxel pass
+  std::size_t source_points = 0;  ///< registered points
+  FrameTiming timing;
+};
+
+/// Odometry configuration: the pipeline's and the map policy's.
+template <class Map>
+struct OdometryConfig {
+  PipelineConfig pipeline{};
+  typename Map::Config map{};
+};
+
+template <class Point, class Map = correspondence::SurfelMap, class Kernel = kernel::Huber>
+class Odometry {
+  static_assert(point::is_point_v<Point>,
+                "fastlo::Odometry: Point is not a point type: specialise fastlo::PointTraits "
+                "(see docs/customization.md#point-types)");
+  static_assert(correspondence::is_map_v<Map>,
+                "fastlo::Odometry: Map is not a correspondence policy: it needs Config, "
+                "insert(const Cloud&, const Vec3d&) and bool match(const Vec3f&, PlaneMatch&) "
+                "const (see docs/customization.md#correspondence-policies)");
+  static_assert(kernel::is_kernel_v<Kernel>,
+                "fastlo::Odometry: Kernel is not a robust kernel: it needs double "
+                "weight(double) const (see docs/customization.md#robust-kernels)");
+
+  template <class M, class = void>
+  struct takes_moments : std::false_type {};
+  template <class M>
+  struct takes_moments<M, std::void_t<decltype(std::declval<M&>().insert_moments(
+                              std::declval<const std::vector<VoxelMoments>&>(),
+                              std::declval<const Vec3d&>()))>> : std::true_type {};
+  static constexpr bool kMapTakesMoments = takes_moments<Map>::value;
+
+ public:
+  using Config = OdometryConfig<Map>;
+  using PointType = Point;
+  using MapType = Map;
+  using KernelType = Kernel;
+
+  explicit Odometry(const Config& cfg = Config(), Kernel kernel = Kernel())
+      : cfg_(cfg), map_(cfg.map), kernel_(std::move(kernel)), icp_(cfg.pipeline.registration) {
+    const PipelineConfig& p = cfg_.pipeline;
+    if (!(p.voxel_size > 0.0) || !(p.source_voxel_size > 0.0) || !(p.max_range > p.min_range) ||
+        !(p.frame_period > 0.0))
+      throw std::invalid_argument(
+          "fastlo::Odometry: invalid PipelineConfig (voxel sizes and frame_period must be "
+          "positive, max_range > min_range)");
+    if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
+      throw std::invalid_argument(
+          "fastlo::Odometry: time_source = point, but the point type has no time field");
+  }
+
+  /// Process one sweep. stamp (seconds) is optional: without it frames are frame_period apart.
+  FrameResult process(const std::vector<Point>& scan,
+                      double stamp = std::numeric_limits<double>::quiet_NaN()) {
+    using clock = std::chrono::steady_clock;
+    const auto t0 = clock::now();
+    const PipelineConfig& pc = cfg_.pipeline;
+    FrameResult out;
+    out.index = poses_.size();
+    out.raw_points = scan.size();
+
+    // Frame period from stamps when they are sane, else the configured one.
+    double dt = pc.frame_period;
+    if (std::isfinite(stamp) && std::isfinite(last_stamp_) && stamp > last_stamp_)
+      dt = stamp - last_stamp_;
+    if (std::isfinite(stamp)) last_stamp_ = stamp;
+
+    // Constant-velocity prediction, scaled to this frame's period.
+    SE3d motion = SE3d::Identity();
+    if (poses_.size() >= 2 && last_dt_ > 0.0) {
+      const Vec6d xi = se3::log(velocity_motion_) * (dt / last_dt_);
+      if (xi.allFinite()) motion = se3::exp(xi);
+    }
+    const SE3d prediction = poses_.empty() ? SE3d::Identity() : poses_.back() * motion;
+
+    preprocess(scan, motion, dt, out);
+    const auto t1 = clock::now();
+
+    SE3d pose = prediction;
+    if (poses_.empty()) {
+      out.status = FrameStatus::kFirstFrame;
+    } else if (source_.size() < pc.min_points) {
+      out.status = FrameStatus::kTooFewPoints;
+    } else {
+      out.registration = icp_.align(source_, map_, kernel_, prediction);
+      const RegistrationResult& r = out.registration;
+      const SE3d dev = se3::inverse(prediction) * r.pose;
+      const bool finite = r.pose.matrix().allFinite();
+      out.rejected = r.ok() && (!finite || dev.translation().norm() > pc.max_prediction_deviation ||
+                                se3::angle(dev) > pc.max_prediction_deviation_rot);
+      if (r.ok() && finite && !out.rejected) {
+        pose = r.pose;
+        out.degenerate = r.degenerate;
+        out.status = r.degenerate ? FrameStatus::kDegenerate : FrameStatus::kTracked;
+      } else {
+        out.status = FrameStatus::kPredictionOnly;
+      }
+    }
+    const auto t2 = clock::now();
+
+    // Keyframe: first frame, or enough motion since the last keyframe.
+    if (out.status != FrameStatus::kTooFewPoints && !frame_.empty()) {
+      const SE3d since = se3::inverse(last_keyframe_) * pose;
+      const bool first = poses_.empty() || map_.empty();
+      if (first || since.translation().norm() >= pc.keyframe_distance ||
+          se3::angle(since) >= pc.keyframe_angle_deg * M_PI / 180.0) {
+        const Eigen::Matrix3f R = pose.linear().cast<float>();
+        const Eigen::Vector3f t = pose.translation().cast<float>();
+        if constexpr (kMapTakesMoments) {
+          for (VoxelMoments& m : moments_) m.transform(R, t);
+          map_.insert_moments(moments_, pose.translation());
+        } else {
+          world_.resize(frame_.size());
+          for (std::size_t i = 0; i < frame_.size(); ++i) world_[i] = R * frame_[i] + t;
+          map_.insert(world_, pose.translation());
+        }
+        last_keyframe_ = pose;
+        out.keyframe = true;
+      }
+    }
+    const auto t3 = clock::now();
+
+    // Velocity bookkeeping.
+    if (!poses_.empty()) {
+      velocity_motion_ = se3::inverse(poses_.back()) * pose;
+      last_dt_ = dt;
+      out.velocity = se3::log(velocity_motion_) / dt;
+    }
+    poses_.push_back(pose);
+    out.pose = pose;
+    auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
+    out.timing.preprocess_ms = ms(t1 - t0);
+    out.timing.register_ms = ms(t2 - t1);
+    out.timing.map_ms = ms(t3 - t2);
+    out.timing.total_ms = ms(t3 - t0);
+    return out;
+  }
+
+  /// All poses so far (T_world_sensor).
+  const std::vector<SE3d>& poses() const { return poses_; }
+  const Map& map() const { return map_; }
+  Map& map() { return map_; }
+  Kernel& kernel() { return kernel_; }
+  const Config& config() const { return cfg_; }
+  /// The last frame's deskewed points (sensor frame, frame voxel) and registered points.
+  const Cloud& frame_points() const { return frame_; }
+  const Cloud& source_points() const { return source_; }
+
+  /// Forget everything (map, poses, velocity).
+  void reset() {
+    map_.clear();
+    poses_.clear();
+    velocity_motion_ = SE3d::Identity();
+    last_keyframe_ = SE3d::Identity();
+    last_dt_ = 0.0;
+    last_stamp_ = std::numeric_limits<double>::quiet_NaN();
+  }
+
+ private:
+  bool use_point_time() const {
+    const TimeSource ts = cfg_.pipeline.time_source;
+    return point::has_time_v<Point> && (ts == TimeSource::kPoint || ts == TimeSource::kAuto);
+  }
+  bool use_azimuth_time() const {
+    const TimeSource ts = cfg_.pipeline.time_source;
+    return ts == TimeSource::kAzimuth ||
+           (ts == TimeSource::kAuto && !point::has_time_v<Point> && cfg_.pipeline.spinning);
+  }
+
+  void preprocess(const std::vector<Point>& scan, const SE3d& motion, double dt, FrameResult& out) {
+    const PipelineConfig& pc = cfg_.pipeline;
+    const double inv = 1.0 / pc.voxel_size;
+    const double rmin2 = pc.min_range * pc.min_range, rmax2 = pc.max_range * pc.max_range;
+    const bool want_time = pc.deskew && (use_point_time() || use_azimuth_time());
+    frame_.clear();
+    times_.clear();
+    moments_.clear();
+    constexpr bool with_moments = kMapTakesMoments;
+    const float moment_cap = static_cast<float>(pc.max_points_per_voxel);
+    table_.reset(scan.size() / 4 + 64);
+    double t_min = std::numeric_limits<double>::infinity();
+    double t_max = -std::numeric_limits<double>::infinity();
+    std::size_t invalid = 0;
+    for (const Point& p : scan) {
+      const float x = point::x(p), y = point::y(p), z = point::z(p);
+      const double r2 = double(x) * x + double(y) * y + double(z) * z;
+      // NaN fails both comparisons, Inf the upper one.
+      if (!(r2 >= rmin2 && r2 <= rmax2)) {
+        ++invalid;
+        continue;
+      }
+      std::uint64_t key;
+      if (!preprocess::VoxelDownsampler::key_of(x, y, z, inv, key)) {
+        ++invalid;
+        continue;
+      }
+      const auto [slot, inserted] =
+          table_.find_or_insert(key, static_cast<std::uint32_t>(frame_.size()));
+      if (!inserted) {
+        if (with_moments && moments_[slot].n < moment_cap) moments_[slot].add(Vec3f(x, y, z));
+        continue;
+      }
+      frame_.emplace_back(x, y, z);
+      if (with_moments) {
+        moments_.emplace_back();
+        moments_.back().anchor = frame_.back();
+        moments_.back().n = 1.0f;
+      }
+      if (want_time) {
+        double t;
+        if (use_point_time()) {
+          t = point::time(p);
+          if (!std::isfinite(t)) t = 0.0;
+        } else {
+          t = preprocess::azimuth_time(x, y, pc.frame_period);
+        }
+        times_.push_back(t);
+        t_min = std::min(t_min, t);
+        t_max = std::max(t_max, t);
+      }
+    }
+    out.invalid_points = invalid;
+    out.frame_points = frame_.size();
+    if (want_time && !frame_.empty() && poses_.size() >= 2) {
+      // Point times relative to the middle of the sweep, the reference time of the pose (as in
+      // KITTI, whose Velodyne faces forward, towards the cameras, mid-sweep).
+      const double t_ref = 0.5 * (t_min + t_max);
+      for (double& t : times_) t -= t_ref;
+      const auto [lo, hi] = std::minmax_element(times_.begin(), times_.end());
+      preprocess::SweepInterpolator interp;
+      if (interp.init(motion, dt, *lo, *hi)) {
+        for (std::size_t i = 0; i < frame_.size(); ++i) {
+          const preprocess::SweepInterpolator::Affine M = interp.at(times_[i]);
+          frame_[i] = M.leftCols<3>() * frame_[i] + M.col(3);
+          if constexpr (with_moments) moments_[i].transform(M.leftCols<3>(), M.col(3));
+        }
+      }
+    }
+    source_ds_.apply(frame_, pc.source_voxel_size, source_);
+    out.source_points = source_.size();
+  }
+
+  Config cfg_;
+  Map map_;
+  Kernel kernel_;
+  PointToPlaneIcp<> icp_;
+  std::vector<SE3d> poses_;
+  SE3d velocity_motion_ = SE3d::Identity();
+  SE3d last_keyframe_ = SE3d::Identity();
+  double last_dt_ = 0.0;
+  double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
+  detail::VoxelIndexTable table_;
+  preprocess::VoxelDownsampler source_ds_;
+  Cloud frame_, source_, world_;
+  std::vector<double> times_;
+  std::vector<VoxelMoments> moments_;
+};
+
+}  // namespace fastlo

@@ -1,0 +1,77 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// Motion compensation ("deskew") of a sweep under a constant-velocity model.
+///
+/// A point measured at time tau (seconds after the sweep's reference time) was taken from the
+/// sensor pose T_ref * exp(s xi) with s = tau / dt, where xi = log(T_{k-1}^-1 T_k) is the
+/// relative motion over one frame period dt (body frame, (rho, phi) as in core/lie.hpp). Its
+/// coordinates in the reference frame are therefore exp(s xi) * p.
+///
+/// Times come from the point type when it has them (point::has_time_v), or, for spinning
+/// sensors without per-point time, from the azimuth with KITTI's Velodyne convention (sweep
+/// starts and ends behind the sensor, clockwise seen from above):
+///   tau = 0.5 * (1 - atan2(y, x) / pi) * period.
+#include <fastlo/core/lie.hpp>
+#include <fastlo/core/types.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+namespace fastlo::preprocess {
+
+/// Time within the sweep from the azimuth of a spinning sensor (see file comment).
+inline double azimuth_time(float x, float y, double period) {
+  return 0.5 * (1.0 - std::atan2(static_cast<double>(y), static_cast<double>(x)) / M_PI) * period;
+}
+
+/// exp(s xi) over a sweep, evaluated exactly at 65 knots spanning [t_lo, t_hi] and interpolated
+/// linearly between them: the interpolation error is O((|phi| / 64)^2 |p|), far below a
+/// millimetre, at a fraction of the cost of an exp per point.
+class SweepInterpolator {
+ public:
+  static constexpr int kKnots = 64;
+  using Affine = Eigen::Matrix<float, 3, 4>;
+
+  /// False (and nothing to do) when the motion is zero or not finite.
+  bool init(const SE3d& frame_motion, double frame_period, double t_lo, double t_hi) {
+    if (!(frame_period > 0.0)) return false;
+    const Vec6d xi = se3::log(frame_motion);
+    if (!xi.allFinite() || xi.norm() < 1e-12) return false;
+    t_lo_ = t_lo;
+    const double span = std::max(t_hi - t_lo, 1e-9);
+    scale_ = kKnots / span;
+    for (int j = 0; j <= kKnots; ++j) {
+      const double tau = t_lo + span * j / kKnots;
+      knots_[j] = se3::exp(xi * (tau / frame_period)).matrix().topRows<3>().cast<float>();
+    }
+    return true;
+  }
+  /// [R | t] of the sensor at time tau relative to the reference.
+  Affine at(double tau) const {
+    const double u = (tau - t_lo_) * scale_;
+    const int j = std::min(kKnots - 1, std::max(0, static_cast<int>(u)));
+    const float f = static_cast<float>(u - j);
+    return knots_[j] + f * (knots_[j + 1] - knots_[j]);
+  }
+
+ private:
+  Affine knots_[kKnots + 1];
+  double t_lo_ = 0.0, scale_ = 1.0;
+};
+
+/// Deskew pts in place. times[i] is point i's time after the reference (seconds); frame_motion
+/// is T_{k-1}^-1 T_k over frame_period seconds.
+inline void deskew(Cloud& pts, const std::vector<double>& times, const SE3d& frame_motion,
+                   double frame_period) {
+  if (pts.empty() || pts.size() != times.size()) return;
+  const auto [lo, hi] = std::minmax_element(times.begin(), times.end());
+  SweepInterpolator interp;
+  if (!interp.init(frame_motion, frame_period, *lo, *hi)) return;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const SweepInterpolator::Affine M = interp.at(times[i]);
+    pts[i] = M.leftCols<3>() * pts[i] + M.col(3);
+  }
+}
+
+}  // namespace fastlo::preprocess
