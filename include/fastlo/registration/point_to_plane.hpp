@@ -48,12 +48,15 @@ struct RegistrationConfig {
   double max_correspondence_distance = 1.0;
   double min_correspondence_distance = 0.1;
   double gate_sigmas = 3.0;
+  /// Widen the kernel's scale with the gate (graduated non-convexity); see align().
+  bool graduated = true;
   /// Fewer matches than this: give up and return the initial guess.
   std::size_t min_matches = 30;
   /// Levenberg-Marquardt (Marquardt) damping: solve (H + lambda diag(H)) delta = -g.
   /// 0 = plain Gauss-Newton.
   double lm_lambda = 0.0;
-  /// A scaled eigenvalue below threshold * (sum of weights) marks a degenerate direction.
+  /// An eigenvalue of the scaled, unweighted information matrix below threshold * (matches)
+  /// marks a degenerate direction.
   double degeneracy_threshold = 2e-3;
   /// Multiply the kernel weight by the plane's quality (planarity).
   bool weight_by_quality = true;
@@ -74,6 +77,7 @@ namespace detail {
 /// Upper triangle of J^T W J (21), J^T W r (6), cost, weight sum, count and lever-arm sum.
 struct NormalEquations {
   std::array<double, 21> h{};
+  std::array<double, 21> geo{};  // unweighted J^T J: the geometry alone, for degeneracy
   std::array<double, 6> g{};
   double cost = 0.0;
   double wsum = 0.0;
@@ -84,7 +88,10 @@ struct NormalEquations {
     int k = 0;
     for (int a = 0; a < 6; ++a) {
       const double wa = w * J[a];
-      for (int b = a; b < 6; ++b) h[k++] += wa * J[b];
+      for (int b = a; b < 6; ++b, ++k) {
+        h[k] += wa * J[b];
+        geo[k] += J[a] * J[b];
+      }
       g[a] += wa * r;
     }
     cost += 0.5 * w * r * r;
@@ -94,23 +101,26 @@ struct NormalEquations {
   }
   void operator+=(const NormalEquations& o) {
     for (int k = 0; k < 21; ++k) h[k] += o.h[k];
+    for (int k = 0; k < 21; ++k) geo[k] += o.geo[k];
     for (int k = 0; k < 6; ++k) g[k] += o.g[k];
     cost += o.cost;
     wsum += o.wsum;
     range2 += o.range2;
     count += o.count;
   }
-  Mat6d hessian() const {
+  static Mat6d unpack(const std::array<double, 21>& u) {
     Mat6d H;
     int k = 0;
     for (int a = 0; a < 6; ++a)
       for (int b = a; b < 6; ++b) {
-        H(a, b) = h[k];
-        H(b, a) = h[k];
+        H(a, b) = u[k];
+        H(b, a) = u[k];
         ++k;
       }
     return H;
   }
+  Mat6d hessian() const { return unpack(h); }
+  Mat6d geometry() const { return unpack(geo); }
   Vec6d gradient() const { return Eigen::Map<const Vec6d>(g.data()); }
 };
 }  // namespace detail
@@ -173,6 +183,16 @@ class PointToPlaneIcp {
       for (std::size_t i = 0; i < n; ++i)
         if (!std::isnan(residual_[i])) abs_.push_back(std::abs(residual_[i]));
       kernel::maybe_update(kernel, abs_.data(), abs_.size(), it);
+      // Graduated non-convexity: while the gate is wider than its floor, the kernel's scale is
+      // widened by the same factor (it sees r / widen), so a redescending kernel far from the
+      // solution does not lock onto the few points that happen to be close. Once converged the
+      // gate is at its floor and the kernel is exactly the user's. Adaptive kernels (with an
+      // update hook) choose their own scale and see raw residuals.
+      double widen = 1.0;
+      if constexpr (!kernel::has_update_v<Kernel>) {
+        if (cfg_.graduated && cfg_.min_correspondence_distance > 0.0)
+          widen = std::max(1.0, gate / cfg_.min_correspondence_distance);
+      }
       // Pass 2: weighted normal equations, per chunk.
       red_.for_each_chunk(nchunks, [&](std::size_t c) {
         detail::NormalEquations& p = partial_[c];
@@ -183,7 +203,7 @@ class PointToPlaneIcp {
           if (std::isnan(r)) continue;
           const double* J = jac_[i].data();
           const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
-          p.add(J, r, weight(kernel, r, qual_[i]), lever2);
+          p.add(J, r, weight(kernel, r, qual_[i], widen), lever2);
         }
       });
       // The next iteration's gate: a multiple of the robust residual spread (1.4826 MAD),
@@ -261,34 +281,36 @@ class PointToPlaneIcp {
   }
 
   template <class Kernel>
-  double weight(const Kernel& k, double r, double quality) const {
-    const double w = k.weight(std::abs(r));
+  double weight(const Kernel& k, double r, double quality, double widen) const {
+    const double w = k.weight(std::abs(r) / widen);
     return cfg_.weight_by_quality ? w * quality : w;
   }
 
   /// Solve the (possibly damped) normal equations with degeneracy-aware remapping; fills the
   /// result's eigenvalues, degeneracy flags and covariance.
   bool solve(const detail::NormalEquations& ne, RegistrationResult& res, Vec6d& delta) const {
-    Mat6d H = ne.hessian();
+    const Mat6d H = ne.hessian();
     const Vec6d g = ne.gradient();
     if (!H.allFinite() || !g.allFinite()) return false;
     // Rotation measured as arc length at the RMS lever arm.
     const double L = std::max(1.0, std::sqrt(ne.range2 / std::max<std::size_t>(1, ne.count)));
     Vec6d s;
     s << 1, 1, 1, 1 / L, 1 / L, 1 / L;
-    const Mat6d Hs = s.asDiagonal() * H * s.asDiagonal();
-    Eigen::SelfAdjointEigenSolver<Mat6d> es(Hs);
-    if (es.info() != Eigen::Success) return false;
-    const Vec6d lam = es.eigenvalues();
-    const Mat6d V = es.eigenvectors();
+    const auto S = s.asDiagonal();
+    // Degeneracy is a property of the geometry, not of the current weights: a redescending
+    // kernel far from the solution weights only a few points, which must not freeze the others'
+    // directions. So directions come from the unweighted information matrix.
+    const Mat6d Gs = S * ne.geometry() * S;
+    Eigen::SelfAdjointEigenSolver<Mat6d> eg(Gs);
+    if (eg.info() != Eigen::Success) return false;
+    const Vec6d lam = eg.eigenvalues();
+    const Mat6d V = eg.eigenvectors();
     res.eigenvalues = lam;
-    const double floor = cfg_.degeneracy_threshold * ne.wsum;
-    Vec6d inv = Vec6d::Zero();
+    const double floor = cfg_.degeneracy_threshold * static_cast<double>(ne.count);
     Vec6d keep = Vec6d::Zero();
     unsigned mask = 0;
     for (int i = 0; i < 6; ++i) {
       if (lam[i] > floor) {
-        inv[i] = 1.0 / lam[i];
         keep[i] = 1.0;
       } else {
         mask |= 1u << i;
@@ -296,21 +318,28 @@ class PointToPlaneIcp {
     }
     res.degenerate = mask != 0;
     res.degenerate_mask = mask;
-    const Vec6d gs = s.asDiagonal() * g;
-    Vec6d ds;
-    if (cfg_.lm_lambda > 0.0) {
-      // Marquardt: (Hs + lambda diag(Hs)) ds = -gs, then remove the degenerate directions.
-      Mat6d Hd = Hs;
-      Hd.diagonal() *= 1.0 + cfg_.lm_lambda;
-      ds = V * keep.asDiagonal() * V.transpose() * Hd.ldlt().solve(-gs);
-    } else {
-      ds = V * inv.asDiagonal() * V.transpose() * (-gs);
-    }
-    delta = s.asDiagonal() * ds;
+    const Mat6d P = V * keep.asDiagonal() * V.transpose();  // onto the constrained subspace
+    // Solve the weighted system restricted to the constrained subspace: (P Hs P + Q) ds = -P gs,
+    // Q = the projector onto the degenerate directions, which pins their component to zero.
+    Mat6d Hs = S * H * S;
+    if (cfg_.lm_lambda > 0.0) Hs.diagonal() *= 1.0 + cfg_.lm_lambda;
+    const Mat6d Q = Mat6d::Identity() - P;
+    const double tiny = std::max(1e-12, 1e-9 * Hs.trace());
+    const Mat6d A = P * Hs * P + Q * tiny;
+    const Eigen::LDLT<Mat6d> ldlt(A);
+    const Vec6d ds = P * ldlt.solve(-(P * (S * g)));
+    delta = S * ds;
+    // Covariance of the weighted problem on the constrained subspace (pseudo-inverse).
+    const Mat6d Hp = P * (S * H * S) * P;
+    Eigen::SelfAdjointEigenSolver<Mat6d> eh(Hp);
+    Vec6d inv = Vec6d::Zero();
+    const double hmax = std::max(1e-300, eh.eigenvalues().maxCoeff());
+    for (int i = 0; i < 6; ++i)
+      if (eh.eigenvalues()[i] > 1e-12 * hmax) inv[i] = 1.0 / eh.eigenvalues()[i];
     const double dof = std::max(1.0, ne.wsum - 6.0);
     const double sigma2 = 2.0 * ne.cost / dof;
-    res.covariance =
-        sigma2 * (s.asDiagonal() * (V * inv.asDiagonal() * V.transpose()) * s.asDiagonal());
+    res.covariance = sigma2 * (S * (eh.eigenvectors() * inv.asDiagonal() *
+                                    eh.eigenvectors().transpose()) * S);
     return delta.allFinite();
   }
 

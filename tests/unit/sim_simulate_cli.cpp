@@ -1,0 +1,172 @@
+// SPDX-License-Identifier: MIT
+// The fastlo_simulate program: files it writes, their conventions, and thread-independence.
+// Skips when the program has not been built.
+#include <simulator.hpp>
+#include <test_data.hpp>
+
+#include <fastlo/io/kitti.hpp>
+#include <fastlo/io/ply.hpp>
+#include <fastlo/io/trajectory.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <iterator>
+#include <sstream>
+#include <string>
+#include <unordered_set>
+
+namespace fs = std::filesystem;
+using namespace fastlo;
+
+namespace {
+
+fs::path program() { return fs::path(FASTLO_EXAMPLES_BIN_DIR) / "fastlo_simulate"; }
+
+int run(const std::string& args, const fs::path& log) {
+  const std::string cmd =
+      "\"" + program().string() + "\" " + args + " > \"" + log.string() + "\" 2>&1";
+  return std::system(cmd.c_str());
+}
+
+std::string slurp(const fs::path& p) {
+  std::ifstream f(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), std::istreambuf_iterator<char>());
+}
+
+std::uint64_t voxel(const Vec3d& p, double size) {
+  const auto c = [&](double v) {
+    return static_cast<std::uint64_t>(static_cast<std::int64_t>(std::floor(v / size)) + (1 << 20));
+  };
+  return (c(p.x()) << 42) | (c(p.y()) << 21) | c(p.z());
+}
+
+}  // namespace
+
+#define SIM_REQUIRE_PROGRAM()                                                                    \
+  if (!fs::exists(program())) {                                                                  \
+    WARN("SKIPPED: " << program() << " not built (cmake --build ... --target fastlo_simulate)"); \
+    return;                                                                                      \
+  }
+
+TEST_CASE("sim: fastlo_simulate writes a consistent KITTI sequence", "[sim][program]") {
+  SIM_REQUIRE_PROGRAM();
+  const fs::path root = fastlo_test::tmp_dir("sim_cli_kitti");
+  const fs::path a = root / "a", b = root / "b";
+  REQUIRE(run("--out \"" + a.string() +
+                  "\" --frames 6 --seed 3 --noise 0 --dropout 0 "
+                  "--distortion off --threads 2",
+              root / "a.log") == 0);
+  REQUIRE(run("--out \"" + b.string() +
+                  "\" --frames 6 --seed 3 --noise 0 --dropout 0 "
+                  "--distortion off --threads 1",
+              root / "b.log") == 0);
+  CHECK(slurp(root / "a.log").find("6 frames") != std::string::npos);
+  // Identical output for any thread count.
+  for (const char* f : {"poses.txt", "poses_lidar.txt", "times.txt", "calib.txt",
+                        "velodyne/000000.bin", "velodyne/000005.bin"}) {
+    INFO(f);
+    CHECK(slurp(a / f) == slurp(b / f));
+  }
+  const auto lidar = io::read_kitti_poses(a / "poses_lidar.txt");
+  const auto cam = io::read_kitti_poses(a / "poses.txt");
+  const auto times = io::read_times(a / "times.txt");
+  const SE3d tr = io::read_kitti_calib(a / "calib.txt");
+  REQUIRE(lidar.size() == 6);
+  REQUIRE(cam.size() == 6);
+  REQUIRE(times.size() == 6);
+  CHECK(tr.matrix()(0, 1) == Approx(-9.999672484946e-01).epsilon(1e-12));
+  CHECK(tr.matrix()(2, 3) == Approx(-2.921968648686e-01).epsilon(1e-12));
+  CHECK(lidar[0].isApprox(SE3d::Identity(), 1e-15));
+  for (std::size_t k = 0; k < 6; ++k) {
+    CHECK(times[k] == Approx(0.1 * k).margin(1e-9));
+    const Eigen::Matrix4d expect = tr.matrix() * lidar[k].matrix() * tr.matrix().inverse();
+    CHECK((cam[k].matrix() - expect).norm() < 1e-9);
+  }
+  // ~8 m/s forward along x of the first sensor frame.
+  CHECK(lidar[5].translation().x() == Approx(4.0).margin(0.05));
+  CHECK(std::abs(lidar[5].translation().y()) < 0.05);
+
+  // Ground truth and points agree: scan 5 mapped by its pose lands on scan 0 mapped by its pose.
+  const auto s0 = io::read_kitti_bin<PointXYZI>(a / "velodyne/000000.bin");
+  const auto s5 = io::read_kitti_bin<PointXYZI>(a / "velodyne/000005.bin");
+  REQUIRE(s0.size() > 118000);
+  REQUIRE(s5.size() > 118000);
+  // Off-ground points only (the ground matches itself under any shift along it); 0.2 m voxels
+  // with their 26 neighbours.
+  std::unordered_set<std::uint64_t> occ;
+  for (const auto& p : s0)
+    if (p.z > -1.2f) occ.insert(voxel(lidar[0] * Vec3d(p.x, p.y, p.z), 0.2));
+  const auto overlap = [&](const SE3d& T5) {
+    std::size_t near = 0, n = 0;
+    for (const auto& p : s5) {
+      const Vec3d q = T5 * Vec3d(p.x, p.y, p.z);
+      if (p.z <= -1.2f || q.norm() > 30.0) continue;
+      ++n;
+      bool hit = false;
+      for (int dx = -1; dx <= 1 && !hit; ++dx)
+        for (int dy = -1; dy <= 1 && !hit; ++dy)
+          for (int dz = -1; dz <= 1 && !hit; ++dz)
+            hit = occ.count(voxel(q + Vec3d(dx, dy, dz) * 0.2, 0.2)) > 0;
+      near += hit;
+    }
+    return double(near) / double(n);
+  };
+  SE3d sideways = lidar[5];
+  sideways.translation().y() += 0.5;
+  SE3d back = lidar[5];
+  back.translation().x() -= 1.0;
+  const double good = overlap(lidar[5]);
+  INFO("overlap: truth " << good << ", 0.5 m sideways " << overlap(sideways) << ", 1 m back "
+                         << overlap(back) << ", identity " << overlap(SE3d::Identity()));
+  CHECK(good > 0.9);
+  CHECK(overlap(sideways) < good - 0.2);
+  CHECK(overlap(back) < good - 0.1);
+  CHECK(overlap(SE3d::Identity()) < good - 0.1);
+  for (const auto& p : s0) {
+    REQUIRE(p.intensity >= 0.0f);
+    REQUIRE(p.intensity <= 1.0f);
+  }
+}
+
+TEST_CASE("sim: fastlo_simulate writes MID360-like PLY scans with absolute times",
+          "[sim][program]") {
+  SIM_REQUIRE_PROGRAM();
+  const fs::path root = fastlo_test::tmp_dir("sim_cli_mid360");
+  REQUIRE(run("--out \"" + (root / "m").string() +
+                  "\" --sensor mid360 --frames 3 --trajectory zigzag --speed 5",
+              root / "m.log") == 0);
+  const auto tum = io::read_tum(root / "m" / "groundtruth.tum");
+  const auto lidar = io::read_kitti_poses(root / "m" / "poses_lidar.txt");
+  REQUIRE(tum.size() == 3);
+  REQUIRE(lidar.size() == 3);
+  for (std::size_t k = 0; k < 3; ++k) {
+    CHECK(tum[k].stamp == Approx(0.1 * k).margin(1e-12));
+    CHECK((tum[k].pose.translation() - lidar[k].translation()).norm() < 1e-9);
+    std::ostringstream name;
+    name << "00000" << k << ".ply";
+    const auto pts = io::read_ply<PointXYZIT>(root / "m" / "scans" / name.str());
+    CHECK(pts.size() > 5000);
+    CHECK(pts.size() <= 20000);
+    double tmin = 1e9, tmax = -1e9;
+    for (const auto& p : pts) {
+      tmin = std::min(tmin, p.time);
+      tmax = std::max(tmax, p.time);
+    }
+    CHECK(tmin >= 0.1 * k - 1e-12);
+    CHECK(tmin < 0.1 * k + 1e-3);
+    CHECK(tmax < 0.1 * (k + 1));
+    CHECK(tmax > 0.1 * (k + 1) - 1e-3);
+  }
+  CHECK(lidar[2].translation().x() == Approx(1.0).margin(0.02));
+}
+
+TEST_CASE("sim: fastlo_simulate rejects bad arguments", "[sim][program]") {
+  SIM_REQUIRE_PROGRAM();
+  const fs::path root = fastlo_test::tmp_dir("sim_cli_bad");
+  CHECK(run("--out \"" + (root / "x").string() + "\" --sensor vlp16", root / "x.log") != 0);
+  CHECK(run("--frames 3", root / "y.log") != 0);  // --out is required
+}
