@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets with clang++ (ASan + UBSan) in build/fuzz and runs each one.
+#   scripts/fuzz.sh                     every target, 30 s each
+#   FASTLO_FUZZ_SECONDS=600 scripts/fuzz.sh ply pcd   two targets, 10 min each
+# Prints the executions per target; exits non-zero when a target crashes, leaks, times out or
+# breaks an invariant (the input is saved as build/fuzz/artifacts/<target>/crash-*).
+# See docs/fuzzing.md.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds="${FASTLO_FUZZ_SECONDS:-30}"
+jobs="${FASTLO_JOBS:-$(nproc)}"
+build=build/fuzz
+all=(kitti_bin calib kitti_poses tum ply pcd)
+if [ $# -gt 0 ]; then targets=("$@"); else targets=("${all[@]}"); fi
+
+command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (apt-get install clang)" >&2; exit 2; }
+cmake -S . -B "$build" -DCMAKE_CXX_COMPILER=clang++ -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+  -DFASTLO_BUILD_FUZZERS=ON -DFASTLO_BUILD_TESTS=OFF -DFASTLO_BUILD_EXAMPLES=OFF \
+  -DFASTLO_INSTALL=OFF >/dev/null
+build_targets=(fuzz_seeds)
+for t in "${targets[@]}"; do build_targets+=("fuzz_$t"); done
+cmake --build "$build" -j "$jobs" --target "${build_targets[@]}"
+
+export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1:halt_on_error=1}"
+export UBSAN_OPTIONS="${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}"
+failed=()
+summary=()
+for t in "${targets[@]}"; do
+  corpus="$build/corpus/$t"            # grows as the fuzzer finds new inputs; kept between runs
+  artifacts="$build/artifacts/$t"
+  mkdir -p "$corpus" "$artifacts"
+  seeds=()
+  for d in "tests/fuzz/corpus/$t" "$build/tests/fuzz/seeds/$t"; do [ -d "$d" ] && seeds+=("$d"); done
+  dict=()
+  [ -f "tests/fuzz/dict/$t.dict" ] && dict=("-dict=tests/fuzz/dict/$t.dict")
+  log="$build/fuzz_$t.log"
+  echo "== fuzz_$t: ${seconds}s"
+  rc=0
+  "$build/tests/fuzz/fuzz_$t" -max_total_time="$seconds" -rss_limit_mb=2048 -max_len=65536 \
+    -timeout=25 -print_final_stats=1 -artifact_prefix="$artifacts/" ${dict[@]+"${dict[@]}"} \
+    "$corpus" ${seeds[@]+"${seeds[@]}"} >"$log" 2>&1 || rc=$?
+  execs=$(grep -Eo 'stat::number_of_executed_units: *[0-9]+' "$log" | grep -Eo '[0-9]+$' || true)
+  [ -n "$execs" ] || execs=$(grep -Eo 'Done [0-9]+ runs' "$log" | grep -Eo '[0-9]+' || echo "?")
+  if [ "$rc" -ne 0 ]; then
+    failed+=("$t")
+    summary+=("$(printf '%-12s FAILED (exit %d) after %s executions; see %s' "$t" "$rc" "$execs" "$log")")
+    grep -E 'ERROR|SUMMARY|invariant|Test unit written' "$log" | head -n 8 || true
+  else
+    summary+=("$(printf '%-12s ok  %12s executions in %ss, corpus %s inputs' "$t" "$execs" \
+      "$seconds" "$(ls "$corpus" | wc -l)")")
+  fi
+done
+echo
+printf '%s\n' "${summary[@]}"
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "fuzz.sh: failures in: ${failed[*]}" >&2
+  exit 1
+fi
