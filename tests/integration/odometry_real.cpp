@@ -45,3 +45,38 @@ TEST_CASE("surfel odometry on KITTI real6: ~0.7 m forward per scan, small yaw", 
     }
   }
 }
+
+#include <fastlo/io/pcd.hpp>
+
+#include <algorithm>
+#include <filesystem>
+
+TEST_CASE("a parked vehicle stays at identity: pjlab_static5 and one scan fed 100 times",
+          "[odometry][real]") {
+  FASTLO_REQUIRE_DATA(dir, "pcd/pjlab_static5");
+  std::vector<std::filesystem::path> files;
+  for (const auto& e : std::filesystem::directory_iterator(dir))
+    if (e.path().extension() == ".pcd") files.push_back(e.path());
+  std::sort(files.begin(), files.end());
+  REQUIRE(files.size() == 5);
+  Odometry<PointXYZIT> odo;  // per-point timestamps: deskew on, with zero motion it is a no-op
+  for (const auto& f : files) {
+    const FrameResult r = odo.process(io::read_pcd<PointXYZIT>(f));
+    INFO(f.filename() << " status " << to_string(r.status));
+    CHECK(r.pose.translation().norm() < 0.02);
+    CHECK(se3::angle(r.pose) * 180 / M_PI < 0.1);
+  }
+  Odometry<PointXYZIT> same;
+  const auto scan = io::read_pcd<PointXYZIT>(files.front());
+  for (int i = 0; i < 100; ++i) {
+    const FrameResult r = same.process(scan, 0.1 * i);
+    REQUIRE(r.pose.matrix().allFinite());
+  }
+  // Registering a scan to a map of itself has a small fixed bias (a few mm: the surfels are
+  // fitted from all raw points, the registered points are a subsample, and the robust kernel
+  // sees skewed clutter); what must not happen is accumulation: frames 1..99 stay put.
+  const SE3d d = se3::inverse(same.poses()[1]) * same.poses().back();
+  CHECK(d.translation().norm() < 1e-3);
+  CHECK(se3::angle(d) < 1e-4);
+  CHECK(same.poses().back().translation().norm() < 0.01);
+}

@@ -38,6 +38,11 @@ struct PipelineConfig {
   /// Registration results that move this far from the prediction are rejected (metres, rad).
   double max_prediction_deviation = 5.0;
   double max_prediction_deviation_rot = 0.5;
+  /// Retry from guesses rotated by +-1 and +-2 times this yaw (degrees) when the inlier ratio
+  /// falls below retry_inlier_drop times its recent mean (a turn the prediction missed).
+  /// 0 disables.
+  double retry_yaw_deg = 3.0;
+  double retry_inlier_drop = 0.75;
   RegistrationConfig registration{};
 };
 

@@ -75,6 +75,8 @@ struct FrameResult {
   bool degenerate = false;
   /// True when the registered pose was rejected (too far from the prediction).
   bool rejected = false;
+  /// True when the inlier ratio collapsed and yaw-perturbed guesses were tried.
+  bool retried = false;
   std::size_t raw_points = 0;     ///< points handed in
   std::size_t invalid_points = 0; ///< non-finite or outside the range crop
   std::size_t frame_points = 0;   ///< after the frame voxel pass
@@ -163,6 +165,21 @@ class Odometry {
       out.status = FrameStatus::kTooFewPoints;
     } else {
       out.registration = icp_.align(source_, map_, kernel_, prediction);
+      // The prediction can miss a sudden turn by more than the correspondences' reach. When the
+      // inlier ratio collapses against the last frames', retry from yaw-perturbed guesses and
+      // keep the registration that explains the most points.
+      if (pc.retry_yaw_deg > 0.0 && inlier_ratio_ > 0.0 &&
+          out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_) {
+        for (int sgn : {1, -1, 2, -2}) {
+          SE3d guess = prediction;
+          guess.linear() = prediction.linear() *
+                           Eigen::AngleAxisd(sgn * pc.retry_yaw_deg * M_PI / 180.0, Vec3d::UnitZ())
+                               .toRotationMatrix();
+          RegistrationResult alt = icp_.align(source_, map_, kernel_, guess);
+          if (alt.ok() && alt.inliers > out.registration.inliers) out.registration = alt;
+        }
+        out.retried = true;
+      }
       const RegistrationResult& r = out.registration;
       const SE3d dev = se3::inverse(prediction) * r.pose;
       const bool finite = r.pose.matrix().allFinite();
@@ -170,6 +187,8 @@ class Odometry {
                                 se3::angle(dev) > pc.max_prediction_deviation_rot);
       if (r.ok() && finite && !out.rejected) {
         pose = r.pose;
+        inlier_ratio_ = 0.5 * (inlier_ratio_ > 0.0 ? inlier_ratio_ : r.inlier_ratio()) +
+                        0.5 * r.inlier_ratio();
         out.degenerate = r.degenerate;
         out.status = r.degenerate ? FrameStatus::kDegenerate : FrameStatus::kTracked;
       } else {
@@ -233,6 +252,7 @@ class Odometry {
     velocity_motion_ = SE3d::Identity();
     last_keyframe_ = SE3d::Identity();
     last_dt_ = 0.0;
+    inlier_ratio_ = 0.0;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   }
 
@@ -328,6 +348,7 @@ class Odometry {
   SE3d velocity_motion_ = SE3d::Identity();
   SE3d last_keyframe_ = SE3d::Identity();
   double last_dt_ = 0.0;
+  double inlier_ratio_ = 0.0;  // running mean of recent inlier ratios
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   detail::VoxelIndexTable table_;
   preprocess::VoxelDownsampler source_ds_;

@@ -40,8 +40,8 @@ namespace fastlo {
 struct RegistrationConfig {
   int max_iterations = 15;
   /// Converged when |rho| < translation_tolerance (m) and |phi| < rotation_tolerance (rad).
-  double translation_tolerance = 1e-4;
-  double rotation_tolerance = 1e-4;
+  double translation_tolerance = 1e-5;
+  double rotation_tolerance = 1e-5;
   /// Matches with |r| above the gate are ignored. The first iteration's gate is
   /// max_correspondence_distance (metres); later ones are gate_sigmas robust standard
   /// deviations of the previous residuals, clamped to [min, max]. gate_sigmas = 0 keeps it fixed.
@@ -206,13 +206,12 @@ class PointToPlaneIcp {
           p.add(J, r, weight(kernel, r, qual_[i], widen), lever2);
         }
       });
-      // The next iteration's gate: a multiple of the robust residual spread (1.4826 MAD),
-      // within [min, max]: wide while far from the solution, tight once there.
-      if (!abs_.empty() && cfg_.gate_sigmas > 0.0) {
+      // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate.
+      double spread = 0.0;
+      if (!abs_.empty()) {
         auto mid = abs_.begin() + static_cast<std::ptrdiff_t>(abs_.size() / 2);
         std::nth_element(abs_.begin(), mid, abs_.end());
-        gate = std::clamp(cfg_.gate_sigmas * 1.4826 * *mid, cfg_.min_correspondence_distance,
-                          cfg_.max_correspondence_distance);
+        spread = 1.4826 * *mid;
       }
       ne = detail::NormalEquations{};
       for (std::size_t c = 0; c < nchunks; ++c) ne += partial_[c];
@@ -229,6 +228,16 @@ class PointToPlaneIcp {
         res.status = RegistrationStatus::kNumericalFailure;
         res.pose = initial;
         return res;
+      }
+      // The next iteration's gate: gate_sigmas robust deviations of the residuals, but never
+      // less than twice how far the last update moved a typical point, so the gate does not
+      // close while the pose is still travelling (a turn the prediction missed); within
+      // [min, max].
+      if (cfg_.gate_sigmas > 0.0) {
+        const double lever = std::sqrt(ne.range2 / std::max<std::size_t>(1, ne.count));
+        const double moved = delta.head<3>().norm() + lever * delta.tail<3>().norm();
+        gate = std::clamp(std::max(cfg_.gate_sigmas * spread, 2.0 * moved),
+                          cfg_.min_correspondence_distance, cfg_.max_correspondence_distance);
       }
       const Vec3d t_prev = t;
       const Mat3d R_prev = R;

@@ -1,0 +1,107 @@
+// SPDX-License-Identifier: MIT
+// The whole pipeline on simulated drives with known ground truth: drift for every policy and
+// the main kernels, and deskew on a distorted sweep.
+#include <fastlo/correspondence/kdtree_plane.hpp>
+#include <fastlo/correspondence/surfel_map.hpp>
+#include <fastlo/eval/kitti_metric.hpp>
+#include <fastlo/kernel/cauchy.hpp>
+#include <fastlo/kernel/huber.hpp>
+#include <fastlo/kernel/pko.hpp>
+#include <fastlo/odometry/odometry.hpp>
+
+#include <catch2/catch.hpp>
+
+#include "simulator.hpp"
+
+using namespace fastlo;
+
+namespace {
+
+struct Drive {
+  sim::World world{sim::WorldConfig{}, 7};
+  sim::Trajectory traj;
+  sim::SpinningConfig sensor;
+  explicit Drive(bool distortion, double speed) {
+    sim::DriveOptions opt;
+    opt.speed = speed;
+    traj = sim::Trajectory::loop_up_to(world, 300.0, opt);
+    sensor.azimuth_steps = 1000;  // half the HDL-64E's columns: keeps the test quick
+    sensor.distortion = distortion;
+  }
+  std::vector<PointXYZIT> scan(int k) const {
+    return sim::render_spinning(world, traj, 0.1 * k, sensor, 11, static_cast<std::uint64_t>(k));
+  }
+  /// Ground truth at the time the odometry reports: the sweep's start without distortion (all
+  /// rays from one pose), its middle with distortion (the deskew reference).
+  SE3d truth(int k) const {
+    return traj.pose(0.1 * k + (sensor.distortion ? 0.05 : 0.0));
+  }
+};
+
+template <class Map, class Kernel>
+std::vector<SE3d> run(const Drive& d, int frames, bool deskew, std::vector<FrameResult>* out = nullptr) {
+  typename Odometry<PointXYZIT, Map, Kernel>::Config cfg;
+  cfg.pipeline.deskew = deskew;
+  cfg.pipeline.min_range = 2.0;
+  Odometry<PointXYZIT, Map, Kernel> odo(cfg);
+  for (int k = 0; k < frames; ++k) {
+    const FrameResult r = odo.process(d.scan(k), 0.1 * k);
+    REQUIRE(r.pose.matrix().allFinite());
+    if (out) out->push_back(r);
+  }
+  return odo.poses();
+}
+
+std::vector<SE3d> truth_relative(const Drive& d, int frames) {
+  std::vector<SE3d> gt;
+  for (int k = 0; k < frames; ++k) gt.push_back(d.truth(k));
+  return sim::relative_to_first(gt);
+}
+
+/// Drift as a fraction of distance, KITTI-style on 25..150 m segments (the drive is ~300 m).
+double drift_percent(const std::vector<SE3d>& gt, const std::vector<SE3d>& est) {
+  const auto seg = eval::kitti_segment_errors(gt, est, {25, 50, 75, 100, 125, 150}, 5,
+                                              eval::KittiPrecision::kDouble);
+  return eval::kitti_metric(seg).t_err_percent;
+}
+
+}  // namespace
+
+using Combos = std::tuple<std::pair<correspondence::SurfelMap, kernel::Huber>,
+                          std::pair<correspondence::SurfelMap, kernel::Cauchy>,
+                          std::pair<correspondence::SurfelMap, kernel::Pko>,
+                          std::pair<correspondence::KdTreePlaneMap, kernel::Huber>,
+                          std::pair<correspondence::KdTreePlaneMap, kernel::Cauchy>,
+                          std::pair<correspondence::KdTreePlaneMap, kernel::Pko>>;
+
+TEMPLATE_LIST_TEST_CASE("simulated loop drive: drift under 0.5 % of distance", "[odometry][sim]",
+                        Combos) {
+  using Map = typename TestType::first_type;
+  using Kernel = typename TestType::second_type;
+  const Drive d(false, 10.0);
+  const int frames = static_cast<int>(d.traj.duration() / 0.1);  // one lap, ~1 m per frame
+  std::vector<FrameResult> res;
+  const std::vector<SE3d> est = run<Map, Kernel>(d, frames, false, &res);
+  const std::vector<SE3d> gt = truth_relative(d, frames);
+  const double drift = drift_percent(gt, est);
+  const double end_err = (est.back().translation() - gt.back().translation()).norm();
+  std::size_t tracked = 0;
+  for (const auto& r : res) tracked += r.status == FrameStatus::kTracked ? 1 : 0;
+  INFO("frames " << frames << " drift " << drift << " % end error " << end_err << " m tracked "
+                 << tracked);
+  CHECK(drift < 0.5);
+  CHECK(tracked + 1 >= static_cast<std::size_t>(frames) * 95 / 100);
+}
+
+TEST_CASE("deskew: a distorted sweep is tracked better with deskew on than off", "[odometry][sim]") {
+  const Drive d(true, 6.0);  // 0.6 m of motion within each sweep, and turns
+  const int frames = 120;
+  const std::vector<SE3d> gt = truth_relative(d, frames);
+  const auto on = run<correspondence::SurfelMap, kernel::Huber>(d, frames, true);
+  const auto off = run<correspondence::SurfelMap, kernel::Huber>(d, frames, false);
+  const double e_on = drift_percent(gt, on), e_off = drift_percent(gt, off);
+  INFO("drift with deskew " << e_on << " %, without " << e_off << " %");
+  CHECK(e_on < e_off);
+  CHECK(e_on < 0.7 * e_off);
+  WARN("deskew drift " << e_on << " % vs " << e_off << " %");
+}
