@@ -1,6 +1,6 @@
 # One small program per job. Optional dependencies: yaml-cpp and CLI11 (Debian packages).
-find_package(yaml-cpp QUIET)
-find_package(CLI11 QUIET)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
 
 # fastlo_add_example(name [LIBS ...]): builds examples/<name>.cpp when the file exists.

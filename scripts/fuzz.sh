@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 seconds="${FASTLO_FUZZ_SECONDS:-30}"
 jobs="${FASTLO_JOBS:-$(nproc)}"
 build=build/fuzz
-all=(kitti_bin calib kitti_poses tum ply pcd)
+all=(kitti_bin calib kitti_poses tum ply pcd config)
 if [ $# -gt 0 ]; then targets=("$@"); else targets=("${all[@]}"); fi
 
 command -v clang++ >/dev/null || { echo "fuzz.sh: clang++ not found (apt-get install clang)" >&2; exit 2; }

@@ -7,6 +7,7 @@ cd "$(dirname "$0")/.."
 bash scripts/deps.sh
 preset="${FASTLO_PRESET:-release}"
 jobs="${FASTLO_JOBS:-$(nproc)}"
-cmake --preset "$preset" -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES=ON >/dev/null
+cmake --preset "$preset" -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES=ON \
+  -DFASTLO_BUILD_BENCHMARKS="${FASTLO_BUILD_BENCHMARKS:-OFF}" >/dev/null
 cmake --build --preset "$preset" -j "$jobs"
 ctest --preset "$preset" -j "$jobs"

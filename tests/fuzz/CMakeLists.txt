@@ -33,3 +33,15 @@ add_custom_command(OUTPUT "${_seed_stamp}"
   COMMENT "Writing fuzz seed inputs")
 add_custom_target(fuzz_seeds ALL DEPENDS "${_seed_stamp}")
 
+# fuzz_config: the example programs' YAML config loader (examples/common/config_yaml.hpp), which
+# needs yaml-cpp. Seeds: corpus/config/; keywords: dict/config.dict.
+find_package(yaml-cpp QUIET)
+if(TARGET yaml-cpp)
+  add_executable(fuzz_config fuzz_config.cpp)
+  target_link_libraries(fuzz_config PRIVATE fastlo::fastlo yaml-cpp)
+  target_include_directories(fuzz_config PRIVATE "${PROJECT_SOURCE_DIR}/examples/common")
+  fastlo_private_flags(fuzz_config)
+  target_compile_options(fuzz_config PRIVATE -g -fsanitize=${FASTLO_FUZZ_SANITIZERS}
+                         -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  target_link_options(fuzz_config PRIVATE -fsanitize=${FASTLO_FUZZ_SANITIZERS})
+endif()

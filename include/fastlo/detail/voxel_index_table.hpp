@@ -34,6 +34,9 @@ class VoxelIndexTable {
 
   /// Index stored for key, inserting `value` when the key is new. Returns {index, inserted}.
   std::pair<std::uint32_t, bool> find_or_insert(std::uint64_t key, std::uint32_t value) {
+    // Keep the load at most 1/2, whatever the caller's size hint was: a full table would make
+    // the probe loop below endless.
+    if (2 * (size_ + 1) > keys_.size()) grow();
     std::size_t i = static_cast<std::size_t>(mix64(key)) & mask_;
     while (true) {
       if (stamps_[i] != stamp_) {
@@ -51,6 +54,24 @@ class VoxelIndexTable {
   std::size_t size() const { return size_; }
 
  private:
+  void grow() {
+    std::vector<std::uint64_t> keys(std::max<std::size_t>(1024, 2 * keys_.size()), 0);
+    std::vector<std::uint32_t> values(keys.size(), 0), stamps(keys.size(), 0);
+    const std::size_t mask = keys.size() - 1;
+    for (std::size_t j = 0; j < keys_.size(); ++j) {
+      if (stamps_[j] != stamp_) continue;
+      std::size_t i = static_cast<std::size_t>(mix64(keys_[j])) & mask;
+      while (stamps[i] == stamp_) i = (i + 1) & mask;
+      stamps[i] = stamp_;
+      keys[i] = keys_[j];
+      values[i] = values_[j];
+    }
+    keys_.swap(keys);
+    values_.swap(values);
+    stamps_.swap(stamps);
+    mask_ = mask;
+  }
+
   std::vector<std::uint64_t> keys_;
   std::vector<std::uint32_t> values_;
   std::vector<std::uint32_t> stamps_;
