@@ -41,6 +41,7 @@
 #include <fastlo/loop/loop_detector.hpp>
 #include <fastlo/loop/pose_graph.hpp>
 #include <fastlo/loop/scan_context.hpp>
+#include <fastlo/loop/slam.hpp>
 #include <fastlo/loop/types.hpp>
 
 #include <fastlo/io/cloud.hpp>
