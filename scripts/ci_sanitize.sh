@@ -52,7 +52,7 @@ export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 ctest_args=(--test-dir "$build" -j "$jobs" --output-on-failure --timeout "$test_timeout")
 if [ -n "$exclude" ]; then ctest_args+=(-E "$exclude"); fi
-if [ -n "${include:-}" ]; then ctest_args+=(-R "^(${include}): "); fi
+if [ -n "${include:-}" ]; then ctest_args+=(-R "^(${include}):"); fi
 status=0
 ctest "${ctest_args[@]}" || status=$?
 end=$(date +%s)
