@@ -3,6 +3,8 @@
 #include <fastlo/core/lie.hpp>
 #include <fastlo/eval/ate.hpp>
 
+#include <fastlo/io/trajectory.hpp>
+
 #include <catch2/catch.hpp>
 #include <test_data.hpp>
 
@@ -21,22 +23,8 @@ using fastlo::SE3d;
 using fastlo::Vec3d;
 using fastlo::Vec6d;
 
-std::vector<SE3d> read_kitti(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  REQUIRE(in.good());
-  std::vector<SE3d> out;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    std::istringstream ss(line);
-    SE3d T = SE3d::Identity();
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 4; ++c) REQUIRE(static_cast<bool>(ss >> T.matrix()(r, c)));
-    }
-    out.push_back(T);
-  }
-  return out;
-}
+/// KITTI pose files through the library's reader (tested in io_trajectory.cpp).
+std::vector<SE3d> read_kitti(const std::filesystem::path& p) { return fastlo::io::read_kitti_poses(p); }
 
 /// A synthetic 3-D trajectory (a climbing, weaving loop) with orthonormal rotations.
 std::vector<SE3d> synthetic(std::size_t n) {

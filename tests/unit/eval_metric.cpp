@@ -2,6 +2,8 @@
 // The KITTI odometry metric against the official devkit's numbers (../shared/data/README.md).
 #include <fastlo/eval/kitti_metric.hpp>
 
+#include <fastlo/io/trajectory.hpp>
+
 #include <catch2/catch.hpp>
 #include <test_data.hpp>
 
@@ -16,24 +18,8 @@ namespace {
 
 using fastlo::SE3d;
 
-// A tiny KITTI pose reader (12 numbers a line, 3x4 row-major), kept local so this test does not
-// depend on fastlo::io.
-std::vector<SE3d> read_kitti(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  REQUIRE(in.good());
-  std::vector<SE3d> out;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    std::istringstream ss(line);
-    SE3d T = SE3d::Identity();
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 4; ++c) REQUIRE(static_cast<bool>(ss >> T.matrix()(r, c)));
-    }
-    out.push_back(T);
-  }
-  return out;
-}
+/// KITTI pose files through the library's reader (tested in io_trajectory.cpp).
+std::vector<SE3d> read_kitti(const std::filesystem::path& p) { return fastlo::io::read_kitti_poses(p); }
 
 double rel(double a, double b) { return std::abs(a - b) / std::abs(b); }
 

@@ -3,6 +3,8 @@
 #include <fastlo/eval/kitti_metric.hpp>
 #include <fastlo/eval/plot.hpp>
 
+#include <fastlo/io/trajectory.hpp>
+
 #include <catch2/catch.hpp>
 #include <test_data.hpp>
 
@@ -170,22 +172,8 @@ std::size_t count(const std::vector<XmlElement>& els, const std::string& name) {
       std::count_if(els.begin(), els.end(), [&](const XmlElement& e) { return e.name == name; }));
 }
 
-std::vector<SE3d> read_kitti(const std::filesystem::path& p) {
-  std::ifstream in(p);
-  REQUIRE(in.good());
-  std::vector<SE3d> out;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
-    std::istringstream ss(line);
-    SE3d T = SE3d::Identity();
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 4; ++c) REQUIRE(static_cast<bool>(ss >> T.matrix()(r, c)));
-    }
-    out.push_back(T);
-  }
-  return out;
-}
+/// KITTI pose files through the library's reader (tested in io_trajectory.cpp).
+std::vector<SE3d> read_kitti(const std::filesystem::path& p) { return fastlo::io::read_kitti_poses(p); }
 
 std::vector<SE3d> path_xz(std::size_t n, double sx, double sz) {
   std::vector<SE3d> v;
