@@ -10,6 +10,7 @@
 // Counters: us_per_query / ms_per_insert, match_rate (fraction of queries with a plane),
 // map_points.
 #include <fastlo/correspondence/kdtree_plane.hpp>
+#include <fastlo/io/kitti.hpp>
 
 #include <benchmark/benchmark.h>
 
@@ -22,6 +23,8 @@
 #include <memory>
 #include <string>
 #include <vector>
+
+#include "bench_data.hpp"
 
 using fastlo::Cloud;
 using fastlo::Vec3d;
@@ -46,24 +49,6 @@ struct Rng {
     return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * M_PI * u2);
   }
 };
-
-std::filesystem::path data_file(const std::string& rel) {
-  std::filesystem::path base = FASTLO_DEFAULT_DATA_DIR;
-  if (const char* env = std::getenv("FASTLO_DATA_DIR"); env && *env) base = env;
-  const auto p = base / rel;
-  return std::filesystem::exists(p) ? p : std::filesystem::path{};
-}
-
-/// KITTI .bin: float32 x y z reflectance records.
-Cloud read_kitti_bin(const std::filesystem::path& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::vector<float> buf(std::filesystem::file_size(p) / sizeof(float));
-  f.read(reinterpret_cast<char*>(buf.data()), static_cast<std::streamsize>(buf.size() * 4));
-  Cloud out;
-  out.reserve(buf.size() / 4);
-  for (std::size_t i = 0; i + 3 < buf.size(); i += 4) out.emplace_back(buf[i], buf[i + 1], buf[i + 2]);
-  return out;
-}
 
 /// One point per 0.5 m voxel (the first), as a preprocessor would hand the map.
 Cloud voxelize(const Cloud& in, double voxel) {
@@ -135,9 +120,9 @@ const KittiSet& kitti() {
     for (int i = 0; i < 4; ++i) {
       char name[64];
       std::snprintf(name, sizeof(name), "kitti/real6/velodyne/%06d.bin", i);
-      const auto p = data_file(name);
+      const auto p = fastlo_bench::data_file(name);
       if (p.empty()) break;
-      Cloud c = read_kitti_bin(p);
+      Cloud c = fastlo::io::read_kitti_bin<Vec3f>(p);
       for (Vec3f& q : c) q.x() += 0.72f * static_cast<float>(i);
       s.scans.push_back(voxelize(c, 0.5));
     }

@@ -31,7 +31,6 @@ using fastlo_test::trans_err;
 
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr float kInf = std::numeric_limits<float>::infinity();
 
 SE3d pose_of(double x, double y, double z, double yaw_deg) {
@@ -379,7 +378,7 @@ TEMPLATE_TEST_CASE("hard input: dropped frame (0.2 s stamp gap) scales the predi
 }
 
 TEMPLATE_TEST_CASE("hard input: sudden 2 m jump of the sensor between frames",
-                   "[odometry][hard][!mayfail]", FASTLO_MAPS) {
+                   "[odometry][hard]", FASTLO_MAPS) {
   // From frame 6 on the sensor is 2 m to its left of the smooth drive (a teleport, e.g. a
   // re-mounted sensor or a bad time stamp). The jump is within max_prediction_deviation (5 m),
   // beyond the first ICP gate (1 m).
@@ -401,7 +400,9 @@ TEMPLATE_TEST_CASE("hard input: sudden 2 m jump of the sensor between frames",
                   << to_string(r.registration.status) << " rejected " << r.rejected << " err "
                   << e << " m");
     log << "\n  frame " << k << " " << to_string(r.status) << " reg "
-        << to_string(r.registration.status) << (r.rejected ? " rejected" : "") << " err " << e;
+        << to_string(r.registration.status) << (r.rejected ? " rejected" : "")
+        << (r.retried ? " retried" : "") << " inliers " << r.registration.inlier_ratio() << " err "
+        << e;
     REQUIRE(finite(r));
     const bool accepted = r.status == FrameStatus::kTracked || r.status == FrameStatus::kDegenerate;
     if (accepted && e > 0.05) ++tracked_wrong;
@@ -589,26 +590,33 @@ TEMPLATE_TEST_CASE("hard input: 30 % of the points move against the scene",
   CHECK(max_ed < 0.2);
 }
 
-// Library finding (see docs/robustness.md): Odometry::preprocess sizes its frame voxel table for
-// scan.size() / 4 + 64 voxels (capacity >= 2x that, a power of two) and VoxelIndexTable never
-// grows, so a scan with more distinct voxels than the capacity (sparse points, each in its own
-// voxel) probes forever. Run in a child process with an alarm so that a hang fails the test.
-TEMPLATE_TEST_CASE("hard input: sparse scan (one point per voxel) must not hang [BUG]",
-                   "[odometry][hard][!mayfail]", FASTLO_MAPS) {
+// Found here and fixed (docs/robustness.md): Odometry::preprocess sizes its frame voxel table
+// for scan.size() / 4 + 64 voxels, and VoxelIndexTable used not to grow, so a scan with more
+// distinct voxels than that (sparse points, each in its own voxel) probed forever. It grows now.
+// Run in a child process with an alarm so that a hang fails the test instead of blocking it.
+TEMPLATE_TEST_CASE("hard input: sparse scan (one point per voxel) does not hang",
+                   "[odometry][hard]", FASTLO_MAPS) {
   // 3000 points 1 m apart on the floor: 3000 distinct 0.5 m voxels, table capacity 2048.
   std::vector<PointXYZ> sparse;
   for (int i = 0; i < 60; ++i)
     for (int j = 0; j < 50; ++j)
       sparse.push_back({static_cast<float>(i - 30) + 0.25f, static_cast<float>(j - 25) + 0.25f,
                         -1.5f});
+  const PipelineConfig pc = synthetic_pipeline();
+  std::size_t in_range = 0;  // the crop keeps [min_range, max_range]; each kept point is a voxel
+  for (const PointXYZ& p : sparse) {
+    const double r = std::sqrt(double(p.x) * p.x + double(p.y) * p.y + double(p.z) * p.z);
+    in_range += r >= pc.min_range && r <= pc.max_range ? 1 : 0;
+  }
+  REQUIRE(in_range > 2048);
   const pid_t pid = fork();
   REQUIRE(pid >= 0);
   if (pid == 0) {
     alarm(20);
-    Odo<TestType> odo(config_for<TestType>());
+    Odo<TestType> odo(config_for<TestType>(pc));
     const FrameResult r0 = odo.process(sparse);
     const FrameResult r1 = odo.process(sparse);
-    _exit(r0.frame_points == sparse.size() && finite(r1) ? 0 : 3);
+    _exit(r0.frame_points == in_range && finite(r1) ? 0 : 3);
   }
   int st = 0;
   REQUIRE(waitpid(pid, &st, 0) == pid);

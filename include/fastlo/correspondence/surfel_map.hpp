@@ -76,6 +76,42 @@ struct SurfelMapConfig {
   double tile_size = 32.0;
 };
 
+namespace detail::surfel {
+// Storage of SurfelMap, at namespace scope: nested types with default member initialisers
+// cannot be used by the enclosing class's own members (the robin_maps) before the class is
+// complete, which GCC rejects in C++20.
+struct Surfel {
+  Eigen::Vector3f normal = Eigen::Vector3f::UnitZ();
+  float quality = 0.0f;
+  double offset = 0.0;
+  bool planar = false;
+};
+struct Cell {
+  Surfel surfel;
+  std::uint32_t stats = 0;
+};
+struct CellStats {
+  Vec3d origin = Vec3d::Zero();  // cell corner; moments are relative to it
+  double n = 0.0;
+  Vec3d sum = Vec3d::Zero();
+  std::array<double, 6> xx{};  // xx, xy, xz, yy, yz, zz
+  std::uint64_t key = 0;
+  std::uint32_t voxels = 0;
+  bool dirty = false;
+  bool live = false;
+  Mat3d outer() const {
+    Mat3d m;
+    m << xx[0], xx[1], xx[2], xx[1], xx[3], xx[4], xx[2], xx[4], xx[5];
+    return m;
+  }
+};
+struct Voxel {
+  Vec3f mean = Vec3f::Zero();
+  std::uint32_t count = 0;
+  std::uint32_t stats = 0;
+};
+}  // namespace detail::surfel
+
 class SurfelMap {
  public:
   using Config = SurfelMapConfig;
@@ -196,36 +232,10 @@ class SurfelMap {
   }
 
  private:
-  struct Surfel {
-    Eigen::Vector3f normal = Eigen::Vector3f::UnitZ();
-    float quality = 0.0f;
-    double offset = 0.0;
-    bool planar = false;
-  };
-  struct Cell {
-    Surfel surfel;
-    std::uint32_t stats = 0;
-  };
-  struct CellStats {
-    Vec3d origin = Vec3d::Zero();  // cell corner; moments are relative to it
-    double n = 0.0;
-    Vec3d sum = Vec3d::Zero();
-    std::array<double, 6> xx{};  // xx, xy, xz, yy, yz, zz
-    std::uint64_t key = 0;
-    std::uint32_t voxels = 0;
-    bool dirty = false;
-    bool live = false;
-    Mat3d outer() const {
-      Mat3d m;
-      m << xx[0], xx[1], xx[2], xx[1], xx[3], xx[4], xx[2], xx[4], xx[5];
-      return m;
-    }
-  };
-  struct Voxel {
-    Vec3f mean = Vec3f::Zero();
-    std::uint32_t count = 0;
-    std::uint32_t stats = 0;
-  };
+  using Surfel = detail::surfel::Surfel;
+  using Cell = detail::surfel::Cell;
+  using CellStats = detail::surfel::CellStats;
+  using Voxel = detail::surfel::Voxel;
 
   std::uint64_t cell_key(const Vec3d& q) const {
     return pack_key_unchecked(static_cast<std::int32_t>(std::floor(q.x() * inv_cell_)),

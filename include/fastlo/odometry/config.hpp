@@ -43,6 +43,12 @@ struct PipelineConfig {
   /// 0 disables.
   double retry_yaw_deg = 3.0;
   double retry_inlier_drop = 0.75;
+  /// On the same trigger, one more registration from the prediction with this first
+  /// correspondence gate (metres; a jump the prediction missed: a bad stamp, a dropped frame, a
+  /// knock). 0 disables. The retry that explains the most points wins.
+  double retry_gate = 3.0;
+  /// And from guesses shifted by +-this along the sensor's x and y axes (metres; 0 disables).
+  double retry_offset = 1.5;
   RegistrationConfig registration{};
 };
 

@@ -165,11 +165,17 @@ class Odometry {
       out.status = FrameStatus::kTooFewPoints;
     } else {
       out.registration = icp_.align(source_, map_, kernel_, prediction);
-      // The prediction can miss a sudden turn by more than the correspondences' reach. When the
-      // inlier ratio collapses against the last frames', retry from yaw-perturbed guesses and
-      // keep the registration that explains the most points.
-      if (pc.retry_yaw_deg > 0.0 && inlier_ratio_ > 0.0 &&
-          out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_) {
+      // The prediction can miss a sudden turn or jump by more than the correspondences' reach.
+      // When the inlier ratio collapses against the last frames', retry from yaw-perturbed
+      // guesses; when it collapses or the result turns degenerate where the last frame was not
+      // (the surfaces that would fix a jump lie out of reach), retry with a wide first gate and
+      // from shifted guesses. The registration that explains the most points wins; a shifted or
+      // wide retry only when it is not degenerate itself (in a corridor every shift along the
+      // free axis explains the same points, and none of them is a measurement).
+      const bool collapsed =
+          inlier_ratio_ > 0.0 && out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_;
+      const bool newly_degenerate = out.registration.degenerate && !last_degenerate_;
+      if (pc.retry_yaw_deg > 0.0 && collapsed) {
         for (int sgn : {1, -1, 2, -2}) {
           SE3d guess = prediction;
           guess.linear() = prediction.linear() *
@@ -177,6 +183,26 @@ class Odometry {
                                .toRotationMatrix();
           RegistrationResult alt = icp_.align(source_, map_, kernel_, guess);
           if (alt.ok() && alt.inliers > out.registration.inliers) out.registration = alt;
+        }
+        out.retried = true;
+      }
+      if (pc.retry_gate > pc.registration.max_correspondence_distance &&
+          (collapsed || newly_degenerate)) {
+        RegistrationConfig wide = pc.registration;
+        wide.max_correspondence_distance = pc.retry_gate;
+        RegistrationResult alt = PointToPlaneIcp<>(wide).align(source_, map_, kernel_, prediction);
+        if (better_constrained(alt, out.registration)) out.registration = alt;
+        out.retried = true;
+      }
+      // A map whose lookup reaches only the neighbouring cells (SurfelMap) cannot see a surface
+      // farther off than a cell, whatever the gate: also start from guesses shifted sideways
+      // and along the heading.
+      if (pc.retry_offset > 0.0 && (collapsed || newly_degenerate)) {
+        const double d = pc.retry_offset;
+        for (const Vec3d& off : {Vec3d(d, 0, 0), Vec3d(-d, 0, 0), Vec3d(0, d, 0), Vec3d(0, -d, 0)}) {
+          const SE3d guess = prediction * Eigen::Translation3d(off);
+          RegistrationResult alt = icp_.align(source_, map_, kernel_, guess);
+          if (better_constrained(alt, out.registration)) out.registration = alt;
         }
         out.retried = true;
       }
@@ -190,6 +216,7 @@ class Odometry {
         inlier_ratio_ = 0.5 * (inlier_ratio_ > 0.0 ? inlier_ratio_ : r.inlier_ratio()) +
                         0.5 * r.inlier_ratio();
         out.degenerate = r.degenerate;
+        last_degenerate_ = r.degenerate;
         out.status = r.degenerate ? FrameStatus::kDegenerate : FrameStatus::kTracked;
       } else {
         out.status = FrameStatus::kPredictionOnly;
@@ -253,10 +280,14 @@ class Odometry {
     last_keyframe_ = SE3d::Identity();
     last_dt_ = 0.0;
     inlier_ratio_ = 0.0;
+    last_degenerate_ = false;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   }
 
  private:
+  static bool better_constrained(const RegistrationResult& alt, const RegistrationResult& cur) {
+    return alt.ok() && !alt.degenerate && alt.inliers > cur.inliers;
+  }
   bool use_point_time() const {
     const TimeSource ts = cfg_.pipeline.time_source;
     return point::has_time_v<Point> && (ts == TimeSource::kPoint || ts == TimeSource::kAuto);
@@ -349,6 +380,7 @@ class Odometry {
   SE3d last_keyframe_ = SE3d::Identity();
   double last_dt_ = 0.0;
   double inlier_ratio_ = 0.0;  // running mean of recent inlier ratios
+  bool last_degenerate_ = false;  // the last accepted registration was degenerate
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   detail::VoxelIndexTable table_;
   preprocess::VoxelDownsampler source_ds_;

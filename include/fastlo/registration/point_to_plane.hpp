@@ -172,7 +172,7 @@ class PointToPlaneIcp {
       red_.for_each_chunk(nchunks, [&](std::size_t c) {
         const std::size_t e = std::min(n, (c + 1) * chunk);
         for (std::size_t i = c * chunk; i < e; ++i) {
-          double r, q;
+          double r = 0.0, q = 0.0;  // q is stored even when there is no match
           residual_[i] = linearize(source[i], map, R, t, gate, jac_[i].data(), r, q)
                              ? r
                              : std::numeric_limits<double>::quiet_NaN();
