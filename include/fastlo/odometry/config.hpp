@@ -39,10 +39,13 @@ struct PipelineConfig {
   double max_prediction_deviation = 5.0;
   double max_prediction_deviation_rot = 0.5;
   /// Retry from guesses rotated by +-1 and +-2 times this yaw (degrees) when the inlier ratio
-  /// falls below retry_inlier_drop times its recent mean (a turn the prediction missed).
+  /// falls below retry_inlier_drop times its recent mean, or the RMS residual rises above
+  /// retry_rms_factor times its own (a turn the prediction missed, or one that ended abruptly).
   /// 0 disables.
   double retry_yaw_deg = 3.0;
   double retry_inlier_drop = 0.75;
+  /// The same trigger when the inlier RMS residual exceeds this times its recent mean (0: off).
+  double retry_rms_factor = 2.5;
   /// On the same trigger, one more registration from the prediction with this first
   /// correspondence gate (metres; a jump the prediction missed: a bad stamp, a dropped frame, a
   /// knock). 0 disables. The retry that explains the most points wins.

@@ -166,14 +166,19 @@ class Odometry {
     } else {
       out.registration = icp_.align(source_, map_, kernel_, prediction);
       // The prediction can miss a sudden turn or jump by more than the correspondences' reach.
-      // When the inlier ratio collapses against the last frames', retry from yaw-perturbed
+      // When the inlier ratio collapses against the last frames' (or the RMS residual jumps: a
+      // turn that ends abruptly leaves ICP in a wrong basin with most points still matched),
+      // retry from yaw-perturbed
       // guesses; when it collapses or the result turns degenerate where the last frame was not
       // (the surfaces that would fix a jump lie out of reach), retry with a wide first gate and
       // from shifted guesses. The registration that explains the most points wins; a shifted or
       // wide retry only when it is not degenerate itself (in a corridor every shift along the
       // free axis explains the same points, and none of them is a measurement).
       const bool collapsed =
-          inlier_ratio_ > 0.0 && out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_;
+          (inlier_ratio_ > 0.0 &&
+           out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_) ||
+          (pc.retry_rms_factor > 0.0 && rms_ > 0.0 &&
+           out.registration.rms > pc.retry_rms_factor * rms_);
       const bool newly_degenerate = out.registration.degenerate && !last_degenerate_;
       if (pc.retry_yaw_deg > 0.0 && collapsed) {
         for (int sgn : {1, -1, 2, -2}) {
@@ -215,6 +220,7 @@ class Odometry {
         pose = r.pose;
         inlier_ratio_ = 0.5 * (inlier_ratio_ > 0.0 ? inlier_ratio_ : r.inlier_ratio()) +
                         0.5 * r.inlier_ratio();
+        rms_ = 0.5 * (rms_ > 0.0 ? rms_ : r.rms) + 0.5 * r.rms;
         out.degenerate = r.degenerate;
         last_degenerate_ = r.degenerate;
         out.status = r.degenerate ? FrameStatus::kDegenerate : FrameStatus::kTracked;
@@ -280,6 +286,7 @@ class Odometry {
     last_keyframe_ = SE3d::Identity();
     last_dt_ = 0.0;
     inlier_ratio_ = 0.0;
+    rms_ = 0.0;
     last_degenerate_ = false;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   }
@@ -380,6 +387,7 @@ class Odometry {
   SE3d last_keyframe_ = SE3d::Identity();
   double last_dt_ = 0.0;
   double inlier_ratio_ = 0.0;  // running mean of recent inlier ratios
+  double rms_ = 0.0;              // running mean of recent inlier RMS residuals
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   detail::VoxelIndexTable table_;
