@@ -3,8 +3,9 @@
 //
 //   fastlo_kitti <sequence_dir> [--config kitti.yaml] [-o poses.txt] [--camera-frame]
 //                [--correspondence surfel|kdtree] [--kernel pko|huber|cauchy|geman-mcclure|
-//                tukey|welsch|l2] [--max-frames N] [--plot-trajectory f.svg]
-//                [--plot-timing f.svg] [--map-out map.ply] [--quiet] [--print-config]
+//                tukey|welsch|l2] [--loop-closure off|scancontext|iris] [--max-frames N]
+//                [--plot-trajectory f.svg] [--plot-timing f.svg] [--map-out map.ply] [--quiet]
+//                [--print-config]
 //
 // <sequence_dir> holds velodyne/*.bin (processed in name order) and optionally times.txt (one
 // stamp a scan; must match the scan count) and calib.txt. Poses go to -o (default: poses.txt in
@@ -13,11 +14,32 @@
 // (velodyne -> cam0): T_cam = Tr * T_lidar * Tr^-1, comparable with KITTI ground truth.
 // Without --config the built-in KITTI defaults apply (== examples/config/kitti.yaml).
 //
+// Loop closure (--loop-closure scancontext|iris, or loop_closure.method in the config; the
+// command line wins; default off): the frames run through fastlo::Slam, and two files are
+// written, both in the same format and frame (--camera-frame applies to both):
+//   -o file              the odometry's own poses (Slam::odometry_trajectory()): the plain
+//                        odometry up to the first accepted loop; after one, the odometry tracks
+//                        against its map rebuilt from the corrected keyframes, so they are not
+//                        an odometry-only baseline from there on (for that, run with off);
+//   <stem>_optimized<ext> next to it (poses.txt -> poses_optimized.txt, out/a.txt ->
+//                        out/a_optimized.txt): the loop-closed trajectory
+//                        (Slam::optimized_trajectory()), every frame corrected by its latest
+//                        keyframe's pose-graph correction.
+// --plot-trajectory then draws both; --map-out is the odometry's local map in the odometry's
+// world frame (that of the -o poses). Unless --quiet, each accepted loop is noted on stderr:
+// "fastlo_kitti: loop: frame Q -> frame M (descriptor distance D, inliers I, rms R m, graph
+// weight W)" (W < 0.1: the pose graph rejected it as an outlier). Every correspondence x kernel
+// combination supports loop closure.
+//
 // stdout, at the end:
 //   frames=N median_ms=X p99_ms=Y fps=Z      per frame: preprocess + register + map update
 //   with_io: median_ms=X p99_ms=Y fps=Z      the same plus reading the .bin
 //   status: first_frame=.. tracked=.. degenerate=.. prediction_only=.. too_few_points=..
-// fps is throughput (frames / summed time). A progress line goes to stderr when it is a terminal.
+//   loops: accepted=N keyframes=K verified=V verify_median_ms=X    (only with loop closure on)
+// fps is throughput (frames / summed time); loop-closure work counts in with_io only. N is the
+// number of loops the verification accepted (the pose graph may still down-weight some: see the
+// notes), K of keyframes, V of keyframes that verified at least one candidate (X: median of
+// their verification time). A progress line goes to stderr when it is a terminal.
 //
 // Errors (missing directory, unreadable or malformed file, bad config key) print one line
 // "fastlo_kitti: <path>: <problem>" on stderr and exit 1; usage errors exit 2. A scan that fails
@@ -96,18 +118,27 @@ int main(int argc, char** argv) {
     const app::RunResult r =
         app::select_run<PointXYZI>(cfg.correspondence, cfg.kernel)(cfg, src, ro);
 
-    std::vector<SE3d> poses;
     const SE3d tr_inv = se3::inverse(tr);
-    for (const app::FrameRecord& f : r.frames)
-      poses.push_back(camera_frame ? SE3d(tr * f.pose * tr_inv) : f.pose);
+    auto frame = [&](const SE3d& T) { return camera_frame ? SE3d(tr * T * tr_inv) : T; };
+    std::vector<SE3d> poses, optimized;
+    for (const app::FrameRecord& f : r.frames) poses.push_back(frame(f.pose));
+    for (const SE3d& T : r.optimized) optimized.push_back(frame(T));
     io::write_kitti_poses(output, poses);
-    app::write_extras(opt, r, poses, camera_frame ? eval::kKittiCameraTopDown : eval::kLidarTopDown,
+    const fs::path optimized_file = app::optimized_path(output);
+    if (r.loops.enabled) io::write_kitti_poses(optimized_file, optimized);
+    app::write_extras(opt, r, poses, optimized,
+                      camera_frame ? eval::kKittiCameraTopDown : eval::kLidarTopDown,
                       seq.filename().string());
-    app::print_summary(stdout, r.frames);
-    if (!opt.quiet)
+    app::print_summary(stdout, r.frames, r.loops);
+    if (!opt.quiet) {
       std::fprintf(stderr, "fastlo_kitti: %zu poses (%s frame, %s + %s) written to %s\n",
                    poses.size(), camera_frame ? "camera" : "LiDAR", to_string(cfg.correspondence),
                    to_string(cfg.kernel), output.c_str());
+      app::print_loop_notes("fastlo_kitti", r);
+      if (r.loops.enabled)
+        std::fprintf(stderr, "fastlo_kitti: %zu loops (%s), optimised poses written to %s\n",
+                     r.loops.accepted, to_string(cfg.loop.method), optimized_file.c_str());
+    }
     if (!r.error.empty()) {
       std::fprintf(stderr, "fastlo_kitti: %s\n", r.error.c_str());
       return 1;

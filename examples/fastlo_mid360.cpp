@@ -2,7 +2,8 @@
 // fastlo_mid360: LiDAR odometry on a directory of scans (Livox MID360 defaults).
 //
 //   fastlo_mid360 <scan_dir> [--config mid360.yaml] [-o out_prefix]
-//                 [--correspondence surfel|kdtree] [--kernel pko|huber|...] [--max-frames N]
+//                 [--correspondence surfel|kdtree] [--kernel pko|huber|...]
+//                 [--loop-closure off|scancontext|iris] [--max-frames N]
 //                 [--plot-trajectory f.svg] [--plot-timing f.svg] [--map-out map.ply] [--quiet]
 //                 [--print-config]
 //
@@ -11,6 +12,15 @@
 // <out_prefix>.kitti (3x4 row-major), T_world_sensor with world = the first scan; out_prefix
 // defaults to "poses" in the current directory. Without --config the built-in MID360 defaults
 // apply (== examples/config/mid360.yaml).
+//
+// Loop closure (--loop-closure scancontext|iris, or loop_closure.method in the config; the
+// command line wins; default off): as in fastlo_kitti, <out_prefix>.tum/.kitti hold the
+// odometry's own poses (Slam::odometry_trajectory(): the plain odometry up to the first accepted
+// loop, then tracked against the map rebuilt from corrected keyframes), and the loop-closed
+// trajectory (Slam::optimized_trajectory()) goes next to each, same format and stamps, as
+// <out_prefix>_optimized.tum and <out_prefix>_optimized.kitti ("_optimized" before the
+// extension). stdout gains "loops: accepted=N keyframes=K verified=V verify_median_ms=X", and
+// stderr one "fastlo_mid360: loop: frame Q -> frame M (...)" note per accepted loop unless --quiet.
 //
 // Per-point time. A scan whose points carry different times is deskewed with them (the
 // pipeline's time_source auto picks the point time). A file without a time field reads as time 0
@@ -111,22 +121,35 @@ int main(int argc, char** argv) {
         app::select_run<PointXYZIT>(cfg.correspondence, cfg.kernel)(cfg, src, ro);
 
     std::vector<SE3d> poses;
-    std::vector<io::StampedPose> stamped;
-    for (const app::FrameRecord& f : r.frames) {
+    std::vector<io::StampedPose> stamped, stamped_optimized;
+    for (std::size_t i = 0; i < r.frames.size(); ++i) {
+      const app::FrameRecord& f = r.frames[i];
       poses.push_back(f.pose);
       const double t = std::isfinite(f.stamp)
                            ? f.stamp
                            : static_cast<double>(f.index) * r.pipeline.frame_period;
       stamped.push_back({t, f.pose});
+      if (i < r.optimized.size()) stamped_optimized.push_back({t, r.optimized[i]});
     }
     io::write_tum(prefix + ".tum", stamped);
     io::write_kitti_poses(prefix + ".kitti", poses);
-    app::write_extras(opt, r, poses, eval::kLidarTopDown, dir.filename().string());
-    app::print_summary(stdout, r.frames);
-    if (!opt.quiet)
-      std::fprintf(stderr, "fastlo_mid360: %zu poses (%s + %s, deskew %s) written to %s.tum/.kitti\n",
+    if (r.loops.enabled) {
+      io::write_tum(prefix + "_optimized.tum", stamped_optimized);
+      io::write_kitti_poses(prefix + "_optimized.kitti", r.optimized);
+    }
+    app::write_extras(opt, r, poses, r.optimized, eval::kLidarTopDown, dir.filename().string());
+    app::print_summary(stdout, r.frames, r.loops);
+    if (!opt.quiet) {
+      std::fprintf(stderr,
+                   "fastlo_mid360: %zu poses (%s + %s, deskew %s) written to %s.tum/.kitti\n",
                    poses.size(), to_string(cfg.correspondence), to_string(cfg.kernel),
                    r.pipeline.deskew ? "on" : "off", prefix.c_str());
+      app::print_loop_notes("fastlo_mid360", r);
+      if (r.loops.enabled)
+        std::fprintf(stderr, "fastlo_mid360: %zu loops (%s), optimised poses written to "
+                     "%s_optimized.tum/.kitti\n",
+                     r.loops.accepted, to_string(cfg.loop.method), prefix.c_str());
+    }
     if (!r.error.empty()) {
       std::fprintf(stderr, "fastlo_mid360: %s\n", r.error.c_str());
       return 1;

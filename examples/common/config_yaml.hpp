@@ -1,8 +1,8 @@
 // SPDX-License-Identifier: MIT
 #pragma once
 /// The example programs' YAML configuration (yaml-cpp 0.7): one file sets the pipeline, both map
-/// policies, the robust kernel and the reader options. examples/config/kitti.yaml and mid360.yaml
-/// document every key.
+/// policies, the robust kernel, the reader options and loop closure. examples/config/kitti.yaml
+/// and mid360.yaml document every key.
 ///
 /// Loading is strict, because a typo in a config silently running on defaults is the worst
 /// outcome of a long odometry run: an unknown or duplicated key, a value of the wrong type, a
@@ -23,7 +23,10 @@
 #include <fastlo/kernel/pko.hpp>
 #include <fastlo/kernel/tukey.hpp>
 #include <fastlo/kernel/welsch.hpp>
+#include <fastlo/loop/slam.hpp>
 #include <fastlo/odometry/odometry.hpp>
+
+#include "loop_descriptor.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -79,6 +82,7 @@ class ConfigError : public std::runtime_error {
 
 enum class MapKind { kSurfel, kKdTree };
 enum class KernelKind { kPko, kHuber, kCauchy, kGemanMcClure, kTukey, kWelsch, kL2 };
+enum class LoopMethod { kOff, kScanContext, kIris };
 
 template <class E>
 struct Named {
@@ -100,6 +104,10 @@ inline constexpr std::array<Named<TimeSource>, 4> kTimeSourceNames{
      {"point", TimeSource::kPoint},
      {"azimuth", TimeSource::kAzimuth},
      {"none", TimeSource::kNone}}};
+inline constexpr std::array<Named<LoopMethod>, 3> kLoopNames{{{"off", LoopMethod::kOff},
+                                                             {"scancontext",
+                                                              LoopMethod::kScanContext},
+                                                             {"iris", LoopMethod::kIris}}};
 
 template <class E, std::size_t N>
 const char* name_of(E v, const std::array<Named<E>, N>& table) {
@@ -124,6 +132,7 @@ std::vector<std::string> names_of(const std::array<Named<E>, N>& table) {
 }
 inline const char* to_string(MapKind k) { return name_of(k, kMapNames); }
 inline const char* to_string(KernelKind k) { return name_of(k, kKernelNames); }
+inline const char* to_string(LoopMethod k) { return name_of(k, kLoopNames); }
 
 /// Parameters of every built-in kernel; the one named by ProgramConfig::kernel is used.
 struct KernelParams {
@@ -135,6 +144,41 @@ struct KernelParams {
   kernel::WelschConfig welsch{};
 };
 
+/// The loop_closure: section. With a method other than off the frame loop runs fastlo::Slam
+/// (docs/loop_closure.md#in-the-programs); `slam` holds everything of its SlamConfig except the
+/// odometry, which comes from ProgramConfig::surfel / kdtree (slam_config() joins them).
+struct LoopClosureParams {
+  LoopMethod method = LoopMethod::kOff;
+  SlamConfig<correspondence::SurfelMap, LoopDescriptor> slam{};
+};
+
+/// The SlamConfig a run uses: the loop-closure parameters around the odometry's config, the
+/// descriptor chosen by p.method, and enabled = (p.method != off).
+template <class Map>
+SlamConfig<Map, LoopDescriptor> slam_config(const LoopClosureParams& p,
+                                            const OdometryConfig<Map>& odometry) {
+  const SlamConfig<correspondence::SurfelMap, LoopDescriptor>& s = p.slam;
+  SlamConfig<Map, LoopDescriptor> c;
+  c.odometry = odometry;
+  // Every member but the odometry (whose type depends on Map).
+  c.detector = s.detector;
+  c.descriptor = s.descriptor;
+  c.descriptor.kind = p.method == LoopMethod::kIris ? LoopDescriptor::Kind::kIris
+                                                    : LoopDescriptor::Kind::kScanContext;
+  c.verification = s.verification;
+  c.graph = s.graph;
+  c.odometry_sigma_translation = s.odometry_sigma_translation;
+  c.odometry_sigma_rotation_deg = s.odometry_sigma_rotation_deg;
+  c.keyframe_voxel_size = s.keyframe_voxel_size;
+  c.min_keyframes_between_loops = s.min_keyframes_between_loops;
+  c.max_verifications = s.max_verifications;
+  c.map_rebuild_radius = s.map_rebuild_radius;
+  c.map_rebuild_translation = s.map_rebuild_translation;
+  c.map_rebuild_rotation_deg = s.map_rebuild_rotation_deg;
+  c.enabled = p.method != LoopMethod::kOff;
+  return c;
+}
+
 /// Everything a program run needs besides paths. surfel.pipeline and kdtree.pipeline are the
 /// same section of the file (the loader keeps them equal); pipeline() reads it.
 struct ProgramConfig {
@@ -144,6 +188,7 @@ struct ProgramConfig {
   KernelKind kernel = KernelKind::kHuber;
   KernelParams kernels{};
   io::ReadOptions reader{};
+  LoopClosureParams loop{};
 
   const PipelineConfig& pipeline() const { return surfel.pipeline; }
   /// Set the shared pipeline section (both odometry configs).
@@ -290,6 +335,36 @@ void visit_config(V& v, ProgramConfig& c) {
     v.integer("leaf_size", m.leaf_size, 1, 1 << 20);
     v.integer("rebuild_pending", m.rebuild_pending, 0, 1 << 30);
     v.flag("cache_planes", m.cache_planes);
+  });
+  v.section("loop_closure", [&] {
+    auto& s = c.loop.slam;
+    v.choice("method", c.loop.method, kLoopNames);
+    v.integer("min_keyframe_gap", s.detector.min_keyframe_gap, 1, 1 << 30);
+    v.integer("num_candidates", s.detector.num_candidates, 1, 10000);
+    v.integer("max_verifications", s.max_verifications, 1, 10000);
+    v.integer("min_keyframes_between_loops", s.min_keyframes_between_loops, 0, 1 << 30);
+    v.real("keyframe_voxel_size", s.keyframe_voxel_size, positive());
+    v.real("odometry_sigma_translation", s.odometry_sigma_translation, positive());
+    v.real("odometry_sigma_rotation_deg", s.odometry_sigma_rotation_deg, positive());
+    v.section("scancontext", [&] {
+      loop::ScanContext::Config& d = s.descriptor.scan_context;
+      v.real("accept_distance", d.accept_distance, closed(0.0, 1.0));
+      v.real("max_range", d.max_range, positive());
+      v.real("sensor_height", d.sensor_height, any_finite());
+    });
+    v.section("iris", [&] {
+      loop::LidarIris::Config& d = s.descriptor.iris;
+      v.real("accept_distance", d.accept_distance, closed(0.0, 1.0));
+      v.real("max_range", d.max_range, positive());
+      v.real("min_z", d.min_z, any_finite());
+    });
+    v.section("verification", [&] {
+      LoopVerificationConfig& r = s.verification;
+      v.integer("neighbor_keyframes", r.neighbor_keyframes, 0, 10000);
+      v.real("min_inlier_ratio", r.min_inlier_ratio, closed(0.0, 1.0));
+      v.real("max_rms", r.max_rms, positive());
+      v.real("max_translation", r.max_translation, positive());
+    });
   });
   c.kdtree.pipeline = c.surfel.pipeline;
 }
@@ -542,6 +617,15 @@ inline void validate_config(const ProgramConfig& c, const std::string& file) {
   if (vpc * kd.voxel_size < kd.max_neighbor_distance)
     throw ConfigError(file, "kdtree_map.chunk_size",
                       "(rounded to whole voxels) must be >= kdtree_map.max_neighbor_distance");
+  const auto& lc = c.loop.slam.descriptor;
+  if (!(lc.scan_context.max_range > lc.scan_context.min_range))
+    throw ConfigError(file, "loop_closure.scancontext.max_range",
+                      "must be greater than the descriptor's min_range (" +
+                          detail::fmt_number(lc.scan_context.min_range) + " m)");
+  if (!(lc.iris.max_range > lc.iris.min_range))
+    throw ConfigError(file, "loop_closure.iris.max_range",
+                      "must be greater than the descriptor's min_range (" +
+                          detail::fmt_number(lc.iris.min_range) + " m)");
   // Anything the constructors still reject.
   try {
     correspondence::SurfelMap s(c.surfel.map);

@@ -6,7 +6,17 @@
 /// Policies are compile-time in fastlo (Odometry<Point, Map, Kernel>), choices are run-time in
 /// the programs: run<Point, Map, Kernel> is instantiated for every map x kernel pair and
 /// select_run() picks one from a table, so the loop itself is written once.
+///
+/// The loop always drives a fastlo::Slam<Point, Map, Kernel, LoopDescriptor>: with loop closure
+/// off it runs with SlamConfig::enabled = false, which is the plain odometry (no descriptors,
+/// no keyframe storage, no graph; the same arithmetic as Odometry alone, so the same poses up to
+/// the compiler's FMA contraction in another inlining context: bit-identical with
+/// -ffp-contract=off). One Slam type per
+/// map x kernel, with the descriptor (Scan Context or LiDAR Iris) chosen at run time by
+/// LoopDescriptor, keeps the programs at 14 frame-loop instantiations instead of 14 odometry +
+/// 28 Slam ones (docs/loop_closure.md#in-the-programs).
 #include "config_yaml.hpp"
+#include "loop_descriptor.hpp"
 
 #include <fastlo/eval/plot.hpp>
 #include <fastlo/io/error.hpp>
@@ -45,6 +55,8 @@ struct FrameRecord {
   std::size_t index = 0;
   /// Stamp in seconds given to the odometry; NaN when the source has none.
   double stamp = std::numeric_limits<double>::quiet_NaN();
+  /// The odometry's own pose (Slam::odometry_trajectory()), T_world_sensor. With loop closure
+  /// on, this is not the corrected pose: RunResult::optimized has those.
   SE3d pose = SE3d::Identity();
   FrameStatus status = FrameStatus::kFirstFrame;
   FrameTiming timing{};
@@ -73,8 +85,25 @@ struct RunOptions {
   bool want_map = false;
 };
 
+/// Loop-closure figures of a run.
+struct LoopSummary {
+  /// Loop closure was on (ProgramConfig::loop.method != off).
+  bool enabled = false;
+  std::size_t accepted = 0;   ///< Slam::loops()
+  std::size_t keyframes = 0;  ///< Slam::keyframes().size()
+  /// Keyframes that verified at least one candidate, and the median of their verification
+  /// time (local-map builds and ICPs; SlamKeyframeTiming::verification_ms).
+  std::size_t verified_keyframes = 0;
+  double verification_median_ms = 0.0;
+};
+
 struct RunResult {
   std::vector<FrameRecord> frames;
+  /// With loop closure on: Slam::optimized_trajectory(), one pose per frame; else empty.
+  std::vector<SE3d> optimized;
+  LoopSummary loops{};
+  /// The accepted loops (Slam::loop_edges()).
+  std::vector<SlamLoop> loop_edges;
   /// SIGINT arrived; frames holds what was done.
   bool interrupted = false;
   /// A scan failed to read ("<path>: <problem>"); the run stopped there.
@@ -128,20 +157,34 @@ class Progress {
 };
 }  // namespace detail
 
+inline LoopSummary loop_summary(const std::vector<SlamKeyframe>& keyframes, std::size_t loops) {
+  LoopSummary s;
+  s.enabled = true;
+  s.accepted = loops;
+  s.keyframes = keyframes.size();
+  std::vector<double> ms;
+  for (const SlamKeyframe& kf : keyframes)
+    if (kf.timing.candidates_verified > 0) ms.push_back(kf.timing.verification_ms);
+  s.verified_keyframes = ms.size();
+  if (!ms.empty()) s.verification_median_ms = eval::timing_summary(ms).median_ms;
+  return s;
+}
+
 /// The frame loop for one policy combination.
 template <class Point, class Map, class Kernel>
 RunResult run(const ProgramConfig& cfg, const FrameSource<Point>& src, const RunOptions& opt) {
-  using Odo = Odometry<Point, Map, Kernel>;
-  typename Odo::Config ocfg;
+  using SlamType = Slam<Point, Map, Kernel, LoopDescriptor>;
+  OdometryConfig<Map> ocfg;
   if constexpr (std::is_same_v<Map, correspondence::SurfelMap>) ocfg = cfg.surfel;
   else ocfg = cfg.kdtree;
 
   RunResult res;
+  res.loops.enabled = cfg.loop.method != LoopMethod::kOff;
   const std::size_t n =
       opt.max_frames ? std::min(opt.max_frames, src.files.size()) : src.files.size();
   res.frames.reserve(n);
   std::vector<Point> scan;
-  std::unique_ptr<Odo> odo;
+  std::unique_ptr<SlamType> slam;
   detail::Progress progress(opt.progress, n);
   for (std::size_t i = 0; i < n; ++i) {
     if (g_stop_requested) {
@@ -159,14 +202,15 @@ RunResult run(const ProgramConfig& cfg, const FrameSource<Point>& src, const Run
       break;
     }
     rec.read_ms = detail::ms_since(t0);
-    if (!odo) {
+    if (!slam) {
       if (src.prepare) src.prepare(scan, ocfg.pipeline);
       res.pipeline = ocfg.pipeline;
-      odo = std::make_unique<Odo>(ocfg, make_kernel<Kernel>(cfg.kernels));
+      slam = std::make_unique<SlamType>(slam_config(cfg.loop, ocfg),
+                                        make_kernel<Kernel>(cfg.kernels));
     }
-    const FrameResult fr = odo->process(scan, rec.stamp);
+    const FrameResult fr = slam->process(scan, rec.stamp);
     rec.with_io_ms = detail::ms_since(t0);
-    rec.pose = fr.pose;
+    rec.pose = slam->odometry_trajectory().back();
     rec.status = fr.status;
     rec.timing = fr.timing;
     rec.raw_points = fr.raw_points;
@@ -174,14 +218,20 @@ RunResult run(const ProgramConfig& cfg, const FrameSource<Point>& src, const Run
     progress.update(rec);
   }
   if (g_stop_requested && res.frames.size() < n) res.interrupted = true;
-  if (odo && opt.want_map) res.map_points = odo->map().points();
+  if (slam && opt.want_map) res.map_points = slam->odometry().map().points();
+  if (slam && res.loops.enabled) {
+    res.optimized = slam->optimized_trajectory();
+    res.loops = loop_summary(slam->keyframes(), slam->loops());
+    res.loop_edges = slam->loop_edges();
+  }
   return res;
 }
 
 template <class Point>
 using RunFn = RunResult (*)(const ProgramConfig&, const FrameSource<Point>&, const RunOptions&);
 
-/// The run for a map x kernel choice (2 x 7 instantiations).
+/// The run for a map x kernel choice (2 x 7 instantiations; each serves both loop-closure
+/// descriptors and loop closure off).
 template <class Point>
 RunFn<Point> select_run(MapKind map, KernelKind kern) {
   using correspondence::KdTreePlaneMap;
@@ -199,12 +249,17 @@ RunFn<Point> select_run(MapKind map, KernelKind kern) {
   return kTable[static_cast<int>(map)][static_cast<int>(kern)];
 }
 
-/// The three summary lines on out:
+/// The summary lines on out:
 ///   frames=N median_ms=X p99_ms=Y fps=Z        (preprocess + register + map update per frame)
-///   with_io: median_ms=X p99_ms=Y fps=Z        (the same plus reading the scan file)
+///   with_io: median_ms=X p99_ms=Y fps=Z        (the same plus reading the scan file and, with
+///                                               loop closure on, its work in Slam::process)
 ///   status: first_frame=.. tracked=.. degenerate=.. prediction_only=.. too_few_points=..
+/// and, only with loop closure on (nothing is printed for it when off):
+///   loops: accepted=N keyframes=K verified=V verify_median_ms=X
+/// (V keyframes verified at least one candidate; X is the median of their verification time).
 /// fps is the throughput, frames / total time.
-inline void print_summary(std::FILE* out, const std::vector<FrameRecord>& frames) {
+inline void print_summary(std::FILE* out, const std::vector<FrameRecord>& frames,
+                          const LoopSummary& loops = {}) {
   std::vector<double> total, io;
   for (const FrameRecord& f : frames) {
     total.push_back(f.timing.total_ms);
@@ -226,6 +281,10 @@ inline void print_summary(std::FILE* out, const std::vector<FrameRecord>& frames
   for (int s = 0; s < 5; ++s)
     std::fprintf(out, " %s=%zu", to_string(static_cast<FrameStatus>(s)), count[s]);
   std::fprintf(out, "\n");
+  if (loops.enabled)
+    std::fprintf(out, "loops: accepted=%zu keyframes=%zu verified=%zu verify_median_ms=%.3f\n",
+                 loops.accepted, loops.keyframes, loops.verified_keyframes,
+                 loops.verification_median_ms);
 }
 
 /// Write text to path; io::IoError naming the path on failure.

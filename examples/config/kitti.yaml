@@ -107,3 +107,32 @@ kdtree_map:             # used with correspondence: kdtree
   leaf_size: 16         # nanoflann leaf size [-] (>= 1)
   rebuild_pending: 32   # rebuild a chunk's tree once this many points wait unindexed [-] (>= 0)
   cache_planes: true    # fit one plane per map point at insert time (true | false)
+
+loop_closure:           # fastlo::Slam (docs/loop_closure.md); used only when method is not off
+  # Place recognition for loop closure: off = odometry only; scancontext = Scan Context (Kim &
+  # Kim, IROS 2018); iris = LiDAR Iris (Wang et al., IROS 2020). With a method, the optimised
+  # trajectory is written next to each pose file as <stem>_optimized<ext>.
+  # (off | scancontext | iris) --loop-closure wins.
+  method: off
+  min_keyframe_gap: 50  # loop candidates are at least this many keyframes older [-] (>= 1)
+  num_candidates: 10    # nearest retrieval keys compared with the full descriptor [-] (>= 1)
+  max_verifications: 3  # candidates verified by ICP per keyframe, best first [-] (>= 1)
+  min_keyframes_between_loops: 10  # keyframes not searched after an accepted loop [-] (>= 0)
+  keyframe_voxel_size: 0.5  # stored keyframe points are downsampled to this (memory) [m] (> 0)
+  # Pose-graph odometry edges: standard deviation per sqrt(metre) of keyframe spacing; smaller
+  # trusts the odometry more and lets a loop bend the trajectory less.
+  odometry_sigma_translation: 0.03  # [m] (> 0)
+  odometry_sigma_rotation_deg: 0.2  # [deg] (> 0)
+  scancontext:          # used with method: scancontext
+    accept_distance: 0.35  # verify candidates at or below this descriptor distance [-] (0 .. 1)
+    max_range: 80       # outer radius of the 20 rings [m] (> 1, the descriptor's min range)
+    sensor_height: 2    # added to every point's z so that cell heights are positive [m] (finite)
+  iris:                 # used with method: iris
+    accept_distance: 0.3   # verify candidates at or below this Hamming distance [-] (0 .. 1)
+    max_range: 80       # range of the 80 image rows [m] (> 1, the descriptor's min range)
+    min_z: -1.5         # lower edge of the 8 one-metre height bands, sensor frame [m] (finite)
+  verification:         # ICP of the keyframe against a map around the candidate
+    neighbor_keyframes: 5  # that map: the candidate and this many keyframes each side [-] (>= 0)
+    min_inlier_ratio: 0.5  # accept: at least this share of points matched at the end [-] (0 .. 1)
+    max_rms: 0.1        # accept: RMS point-to-plane residual of those at most this [m] (> 0)
+    max_translation: 10 # accept: revisit offset (the ICP translation) at most this [m] (> 0)

@@ -1,5 +1,5 @@
-# The test runs the example program(s) fastlo_kitti: build them first when they are part of the build.
-foreach(_prog fastlo_kitti)
+# The test runs the example programs fastlo_kitti and fastlo_simulate: build them first when they are part of the build.
+foreach(_prog fastlo_kitti fastlo_simulate)
   if(TARGET ${_prog})
     add_dependencies(${tgt} ${_prog})
   endif()

@@ -1,7 +1,9 @@
 // SPDX-License-Identifier: MIT
 // fastlo_kitti end to end: real KITTI scans through the built program with both correspondence
-// policies (parsing the pose files it writes), the camera-frame conversion, and its errors.
+// policies (parsing the pose files it writes), the camera-frame conversion, loop closure on a
+// simulated drive that revisits its start (fastlo_simulate), and its errors.
 #include <fastlo/core/lie.hpp>
+#include <fastlo/eval/ate.hpp>
 #include <fastlo/io/kitti.hpp>
 #include <fastlo/io/trajectory.hpp>
 
@@ -48,6 +50,36 @@ void check_summary(const std::string& out, int frames) {
   CHECK(std::regex_search(out, l1));
   CHECK(std::regex_search(out, l2));
   CHECK(std::regex_search(out, l3));
+}
+
+/// The loop-closure summary line "loops: accepted=N keyframes=K verified=V verify_median_ms=X".
+struct LoopsLine {
+  bool found = false;
+  int accepted = -1, keyframes = -1, verified = -1;
+  double verify_median_ms = -1.0;
+};
+LoopsLine loops_line(const std::string& out) {
+  const std::regex re("\\nloops: accepted=([0-9]+) keyframes=([0-9]+) verified=([0-9]+) "
+                      "verify_median_ms=([0-9.]+)\\n");
+  std::smatch m;
+  LoopsLine l;
+  if (!std::regex_search(out, m, re)) return l;
+  l.found = true;
+  l.accepted = std::stoi(m[1]);
+  l.keyframes = std::stoi(m[2]);
+  l.verified = std::stoi(m[3]);
+  l.verify_median_ms = std::stod(m[4]);
+  return l;
+}
+
+/// The per-loop notes on stderr: "fastlo_kitti: loop: frame Q -> frame M (...)".
+std::vector<std::pair<std::size_t, std::size_t>> loop_notes(const std::string& err) {
+  const std::regex re("fastlo_kitti: loop: frame ([0-9]+) -> frame ([0-9]+) \\(");
+  std::vector<std::pair<std::size_t, std::size_t>> out;
+  for (auto it = std::sregex_iterator(err.begin(), err.end(), re); it != std::sregex_iterator();
+       ++it)
+    out.emplace_back(std::stoul((*it)[1]), std::stoul((*it)[2]));
+  return out;
 }
 
 /// real6 through fastlo_kitti with both policies and the given config; checks the motion the
@@ -167,6 +199,110 @@ TEST_CASE("fastlo_kitti --camera-frame: T_cam = Tr T_lidar Tr^-1, stamps and --m
   CHECK_THAT(r.err, Catch::Contains((seq / "times.txt").string() + ": has 2 stamps"));
 }
 
+TEST_CASE("fastlo_kitti --loop-closure on a simulated drive that revisits its start",
+          "[programs][kitti][loop][sim]") {
+  FASTLO_REQUIRE_PROGRAM(bin, "fastlo_kitti");
+  FASTLO_REQUIRE_PROGRAM(simulator, "fastlo_simulate");
+  const fs::path dir = fastlo_test::tmp_dir("programs_kitti_loop");
+  // 330 scans at 1 m a scan: 1.16 laps of the simulator's 283 m block loop, back at the start
+  // from scan ~281. 75 % dropout leaves ~32k points a scan (sparse and quick).
+  constexpr int kFrames = 330;
+  auto r = run_program(simulator,
+                       "--out seq --sensor hdl64 --frames " + std::to_string(kFrames) +
+                           " --speed 10 --dropout 0.75 --trajectory loop --distortion off "
+                           "--seed 1 --threads 2",
+                       dir);
+  INFO("fastlo_simulate: " << r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  // No vertical correction (the simulator has no KITTI bias); the odometry map cropped at 40 m
+  // so that the odometry drifts a little (~6 mm ATE, ~2.6 cm at the end); strict descriptor
+  // thresholds so that few candidates cost an ICP (run time).
+  std::ofstream(dir / "loop.yaml") << "reader:\n  vertical_correction_deg: 0\n"
+                                      "surfel_map:\n  max_range: 40\n"
+                                      "loop_closure:\n"
+                                      "  scancontext:\n    accept_distance: 0.2\n"
+                                      "  iris:\n    accept_distance: 0.2\n";
+  const std::vector<SE3d> gt_lidar = io::read_kitti_poses(dir / "seq/poses_lidar.txt");
+  const std::vector<SE3d> gt_cam = io::read_kitti_poses(dir / "seq/poses.txt");
+  REQUIRE(gt_cam.size() == static_cast<std::size_t>(kFrames));
+  const SE3d tr = io::read_kitti_calib(dir / "seq/calib.txt");
+  const SE3d tr_inv = se3::inverse(tr);
+
+  // Loop closure off (the default): the odometry-only baseline, and no loop output at all.
+  r = run_program(bin, "seq --config loop.yaml -o off.txt -q", dir);
+  INFO("off:\n" << r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  check_summary(r.out, kFrames);
+  CHECK_FALSE(loops_line(r.out).found);
+  CHECK(r.out.find("loops:") == std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "off_optimized.txt"));
+  const std::vector<SE3d> off = io::read_kitti_poses(dir / "off.txt");
+  REQUIRE(off.size() == gt_lidar.size());
+  const double ate_off = eval::ate(gt_lidar, off).rmse;
+
+  for (const char* method : {"scancontext", "iris"}) {
+    const std::string out = std::string(method) + ".txt";
+    r = run_program(bin,
+                    "seq --config loop.yaml --loop-closure " + std::string(method) +
+                        " --camera-frame -o " + out,
+                    dir);
+    INFO(method << ":\n" << r.out << r.err);
+    REQUIRE(r.exit_code == 0);
+    check_summary(r.out, kFrames);
+    const LoopsLine l = loops_line(r.out);
+    REQUIRE(l.found);
+    CHECK(l.accepted >= 1);
+    CHECK(l.keyframes > kFrames / 2);  // ~1 m a scan: nearly every scan is a keyframe
+    CHECK(l.keyframes <= kFrames);
+    CHECK(l.verified >= l.accepted);
+    CHECK(l.verify_median_ms > 0.0);
+
+    // Both files, one pose per scan, in the camera frame; the optimised one named after -o.
+    const std::vector<SE3d> odo = io::read_kitti_poses(dir / out);
+    const std::vector<SE3d> opt =
+        io::read_kitti_poses(dir / (std::string(method) + "_optimized.txt"));
+    REQUIRE(odo.size() == gt_cam.size());
+    REQUIRE(opt.size() == gt_cam.size());
+    CHECK((opt[0].matrix() - Eigen::Matrix4d::Identity()).cwiseAbs().maxCoeff() < 1e-6);
+
+    // Every accepted loop is a true revisit (ground truth within 5 m: ICP verifies offsets up to
+    // loop_closure.verification.max_translation, 10 m), one note per loop.
+    const auto notes = loop_notes(r.err);
+    CHECK(static_cast<int>(notes.size()) == l.accepted);
+    for (const auto& [q, m] : notes) {
+      REQUIRE(q < gt_cam.size());
+      REQUIRE(m < q);
+      const double gap = (gt_cam[q].translation() - gt_cam[m].translation()).norm();
+      INFO("loop " << q << " -> " << m << ": ground-truth gap " << gap << " m");
+      CHECK(gap < 5.0);
+    }
+    // The -o file is the odometry's own trajectory: up to the first loop exactly the plain
+    // odometry's (converted with Tr).
+    const std::size_t first_loop = notes.empty() ? odo.size() : notes.front().first;
+    CHECK(first_loop > 200);
+    double max_diff = 0.0;
+    for (std::size_t i = 0; i < first_loop; ++i) {
+      const Eigen::Matrix4d d = SE3d(tr * off[i] * tr_inv).matrix() - odo[i].matrix();
+      max_diff = std::max(max_diff, d.cwiseAbs().maxCoeff());
+    }
+    CHECK(max_diff < 1e-6);
+
+    // The loop-closed trajectory is closer to the truth than the odometry's.
+    const double ate_odo = eval::ate(gt_cam, odo).rmse;
+    const double ate_opt = eval::ate(gt_cam, opt).rmse;
+    const double end_odo = (gt_cam.back().translation() - odo.back().translation()).norm();
+    const double end_opt = (gt_cam.back().translation() - opt.back().translation()).norm();
+    WARN(method << ": loops accepted=" << l.accepted << " keyframes=" << l.keyframes
+                << " verified=" << l.verified << " verify_median_ms=" << l.verify_median_ms
+                << "; ATE odometry-only (off) " << ate_off * 1e3 << " mm, -o file "
+                << ate_odo * 1e3 << " mm, optimised " << ate_opt * 1e3 << " mm; end error "
+                << end_odo * 1e3 << " -> " << end_opt * 1e3 << " mm");
+    CHECK(ate_opt < 0.6 * ate_odo);
+    CHECK(ate_opt < 0.6 * ate_off);
+    CHECK(end_opt < 0.5 * end_odo);
+  }
+}
+
 TEST_CASE("fastlo_kitti errors: one line naming the path, non-zero exit", "[programs][kitti]") {
   FASTLO_REQUIRE_PROGRAM(bin, "fastlo_kitti");
   const fs::path dir = fastlo_test::tmp_dir("programs_kitti_errors");
@@ -223,6 +359,51 @@ TEST_CASE("fastlo_kitti errors: one line naming the path, non-zero exit", "[prog
   SECTION("a usage error exits 2") {
     const auto r = run_program(bin, quote(dir) + " --kernel bisquare", dir);
     CHECK(r.exit_code == 2);
+  }
+  SECTION("a bad --loop-closure value exits 2 with a usage message") {
+    const auto r = run_program(bin, quote(dir) + " --loop-closure on", dir);
+    CHECK(r.exit_code == 2);
+    CHECK_THAT(r.err, Catch::Contains("--loop-closure"));
+    CHECK_THAT(r.err, Catch::Contains("on"));
+    CHECK_THAT(r.err, Catch::Contains("--help"));
+  }
+  SECTION("a bad loop_closure key in the config names the key") {
+    const fs::path cfg = dir / "lc_typo.yaml";
+    std::ofstream(cfg) << "loop_closure:\n  method: scancontext\n  scancontext:\n"
+                          "    accept_distanse: 0.3\n";
+    const auto r = run_program(bin, quote(dir) + " --config " + quote(cfg), dir);
+    CHECK(r.exit_code == 1);
+    CHECK_THAT(r.err, Catch::StartsWith("fastlo_kitti: " + cfg.string() +
+                                        ": loop_closure.scancontext.accept_distanse: unknown key"));
+    CHECK(one_line(r.err));
+  }
+  SECTION("a bad loop_closure value in the config names the key") {
+    const fs::path cfg = dir / "lc_bad.yaml";
+    std::ofstream(cfg) << "loop_closure:\n  method: sift\n";
+    const auto r = run_program(bin, quote(dir) + " --config " + quote(cfg), dir);
+    CHECK(r.exit_code == 1);
+    CHECK_THAT(r.err, Catch::StartsWith("fastlo_kitti: " + cfg.string() +
+                                        ": loop_closure.method: unknown value 'sift'"));
+    CHECK(one_line(r.err));
+  }
+  SECTION("--print-config shows the loop_closure section; the command line wins") {
+    const fs::path cfg = dir / "lc_iris.yaml";
+    std::ofstream(cfg) << "loop_closure:\n  method: iris\n  num_candidates: 7\n";
+    auto r = run_program(bin, quote(dir) + " --print-config", dir);
+    CHECK(r.exit_code == 0);
+    CHECK_THAT(r.out, Catch::Contains("\nloop_closure:\n  method: off\n  min_keyframe_gap: 50\n"));
+    CHECK_THAT(r.out, Catch::Contains("\n  scancontext:\n    accept_distance: 0.35\n"));
+    r = run_program(bin, quote(dir) + " --config " + quote(cfg) + " --print-config", dir);
+    CHECK_THAT(r.out, Catch::Contains("\nloop_closure:\n  method: iris\n"));
+    CHECK_THAT(r.out, Catch::Contains("\n  num_candidates: 7\n"));
+    r = run_program(bin,
+                    quote(dir) + " --config " + quote(cfg) +
+                        " --loop-closure scancontext --print-config",
+                    dir);
+    CHECK_THAT(r.out, Catch::Contains("\nloop_closure:\n  method: scancontext\n"));
+    r = run_program(
+        bin, quote(dir) + " --config " + quote(cfg) + " --loop-closure off --print-config", dir);
+    CHECK_THAT(r.out, Catch::Contains("\nloop_closure:\n  method: off\n"));
   }
 }
 

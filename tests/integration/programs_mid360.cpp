@@ -1,6 +1,6 @@
 // SPDX-License-Identifier: MIT
 // fastlo_mid360 end to end: real PCD scans of a parked vehicle, synthetic PLY / PCD sequences
-// with and without per-point time, and its errors.
+// with and without per-point time, the loop-closure outputs, and its errors.
 #include <fastlo/core/lie.hpp>
 #include <fastlo/io/pcd.hpp>
 #include <fastlo/io/ply.hpp>
@@ -140,6 +140,51 @@ TEST_CASE("fastlo_mid360: PCD scans with relative per-point time are deskewed",
                 << " deg");
   CHECK(err.translation().norm() < 0.03);
   CHECK(se3::angle(err) * 180.0 / M_PI < 0.15);
+}
+
+TEST_CASE("fastlo_mid360 --loop-closure: <prefix>_optimized.tum/.kitti beside the odometry's",
+          "[programs][mid360][loop][sim]") {
+  FASTLO_REQUIRE_PROGRAM(bin, "fastlo_mid360");
+  FASTLO_REQUIRE_PROGRAM(simulator, "fastlo_simulate");
+  const fs::path dir = fastlo_test::tmp_dir("programs_mid360_loop");
+  // 40 MID360-like scans of a drive: too short for a revisit (loop candidates are >= 50
+  // keyframes old), so the optimised trajectory is the odometry's.
+  auto r = run_program(simulator,
+                       "--out seq --sensor mid360 --frames 40 --speed 8 --trajectory loop --seed 3",
+                       dir);
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+
+  r = run_program(bin, "seq/scans -o off -q", dir);
+  REQUIRE(r.exit_code == 0);
+  CHECK(r.out.find("loops:") == std::string::npos);
+  CHECK_FALSE(fs::exists(dir / "off_optimized.tum"));
+  CHECK_FALSE(fs::exists(dir / "off_optimized.kitti"));
+  const auto off = read_outputs(dir / "off");
+
+  fs::create_directories(dir / "out");
+  r = run_program(bin, "seq/scans --loop-closure iris -o out/lc", dir);
+  INFO(r.out << r.err);
+  REQUIRE(r.exit_code == 0);
+  CHECK_THAT(r.out, Catch::Contains("\nloops: accepted=0 keyframes="));
+  CHECK_THAT(r.err, Catch::Contains("fastlo_mid360: 0 loops (iris), optimised poses written to " +
+                                    std::string("out/lc_optimized.tum/.kitti")));
+  const auto odo = read_outputs(dir / "out/lc");
+  const auto opt = read_outputs(dir / "out/lc_optimized");
+  REQUIRE(off.size() == 40);
+  REQUIRE(odo.size() == off.size());
+  REQUIRE(opt.size() == off.size());
+  for (std::size_t i = 0; i < off.size(); ++i) {
+    INFO("frame " << i);
+    // Same stamps in all three (index * frame_period: the simulator's point times are not
+    // epoch-based), and with no loop the same poses.
+    CHECK(odo[i].stamp == off[i].stamp);
+    CHECK(opt[i].stamp == off[i].stamp);
+    CHECK(off[i].stamp == Approx(0.1 * static_cast<double>(i)).margin(1e-9));
+    CHECK((odo[i].pose.matrix() - off[i].pose.matrix()).cwiseAbs().maxCoeff() == 0.0);
+    CHECK((opt[i].pose.matrix() - off[i].pose.matrix()).cwiseAbs().maxCoeff() < 1e-9);
+  }
+  CHECK(off.back().pose.translation().norm() > 20.0);  // it did move (~31 m)
 }
 
 TEST_CASE("fastlo_mid360 errors: one line naming the path, non-zero exit", "[programs][mid360]") {

@@ -106,6 +106,28 @@ kdtree_map:
   leaf_size: 10
   rebuild_pending: 40
   cache_planes: false
+loop_closure:
+  method: iris
+  min_keyframe_gap: 40
+  num_candidates: 6
+  max_verifications: 2
+  min_keyframes_between_loops: 7
+  keyframe_voxel_size: 0.6
+  odometry_sigma_translation: 0.04
+  odometry_sigma_rotation_deg: 0.25
+  scancontext:
+    accept_distance: 0.31
+    max_range: 60
+    sensor_height: 1.5
+  iris:
+    accept_distance: 0.27
+    max_range: 50
+    min_z: -1.2
+  verification:
+    neighbor_keyframes: 4
+    min_inlier_ratio: 0.55
+    max_rms: 0.08
+    max_translation: 7
 )";
 
 /// The error a parse of text (on the KITTI defaults) throws; fails the test when none.
@@ -218,12 +240,53 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   CHECK(d.leaf_size == 10);
   CHECK(d.rebuild_pending == 40);
   CHECK(d.cache_planes == false);
+  const app::LoopClosureParams& l = c.loop;
+  CHECK(l.method == app::LoopMethod::kIris);
+  CHECK(l.slam.detector.min_keyframe_gap == 40);
+  CHECK(l.slam.detector.num_candidates == 6);
+  CHECK(l.slam.max_verifications == 2);
+  CHECK(l.slam.min_keyframes_between_loops == 7);
+  CHECK(l.slam.keyframe_voxel_size == 0.6);
+  CHECK(l.slam.odometry_sigma_translation == 0.04);
+  CHECK(l.slam.odometry_sigma_rotation_deg == 0.25);
+  CHECK(l.slam.descriptor.scan_context.accept_distance == 0.31);
+  CHECK(l.slam.descriptor.scan_context.max_range == 60.0);
+  CHECK(l.slam.descriptor.scan_context.sensor_height == 1.5);
+  CHECK(l.slam.descriptor.iris.accept_distance == 0.27);
+  CHECK(l.slam.descriptor.iris.max_range == 50.0);
+  CHECK(l.slam.descriptor.iris.min_z == -1.2);
+  CHECK(l.slam.verification.neighbor_keyframes == 4);
+  CHECK(l.slam.verification.min_inlier_ratio == 0.55);
+  CHECK(l.slam.verification.max_rms == 0.08);
+  CHECK(l.slam.verification.max_translation == 7.0);
+  // slam_config() carries them into the SlamConfig a run uses, with the chosen descriptor.
+  const SlamConfig<correspondence::KdTreePlaneMap, app::LoopDescriptor> sc =
+      app::slam_config(l, c.kdtree);
+  CHECK(sc.enabled);
+  CHECK(sc.odometry.map.k == 7);
+  CHECK(sc.descriptor.kind == app::LoopDescriptor::Kind::kIris);
+  CHECK(app::LoopDescriptor(sc.descriptor).config().accept_distance == 0.27);
+  CHECK(sc.detector.min_keyframe_gap == 40);
+  CHECK(sc.detector.num_candidates == 6);
+  CHECK(sc.max_verifications == 2);
+  CHECK(sc.min_keyframes_between_loops == 7);
+  CHECK(sc.keyframe_voxel_size == 0.6);
+  CHECK(sc.odometry_sigma_translation == 0.04);
+  CHECK(sc.odometry_sigma_rotation_deg == 0.25);
+  CHECK(sc.verification.max_rms == 0.08);
+  app::LoopClosureParams sc_params = l;
+  sc_params.method = app::LoopMethod::kScanContext;
+  const auto sc2 = app::slam_config(sc_params, c.surfel);
+  CHECK(sc2.descriptor.kind == app::LoopDescriptor::Kind::kScanContext);
+  CHECK(app::LoopDescriptor(sc2.descriptor).config().accept_distance == 0.31);
+  sc_params.method = app::LoopMethod::kOff;
+  CHECK_FALSE(app::slam_config(sc_params, c.surfel).enabled);
 
   // The text above sets every key the schema has, so this checks the test too.
   std::vector<std::string> keys;
   leaf_keys(YAML::Load(kAllKeys), "", keys);
   CHECK(keys == app::config_keys());
-  CHECK(app::config_keys().size() == 73u);
+  CHECK(app::config_keys().size() == 91u);
 }
 
 TEST_CASE("config: dump_config and parse_config are inverse", "[config]") {
@@ -302,6 +365,9 @@ TEST_CASE("config: unknown keys are errors that name the key and the file", "[co
   CHECK(error_of("pipeline:\n  registration:\n    max_iter: 3\n").key() ==
         "pipeline.registration.max_iter");
   CHECK(error_of("kernel:\n  pko:\n    alpha: 3\n").key() == "kernel.pko.alpha");
+  CHECK(error_of("loop_closure:\n  mehtod: iris\n").key() == "loop_closure.mehtod");
+  CHECK(error_of("loop_closure:\n  iris:\n    accept: 0.2\n").key() ==
+        "loop_closure.iris.accept");
   e = error_of("pipeline:\n  voxel_size: 0.5\n  voxel_size: 0.6\n");
   CHECK(e.key() == "pipeline.voxel_size");
   CHECK_THAT(e.what(), Catch::Contains("duplicate key"));
@@ -327,6 +393,11 @@ TEST_CASE("config: wrong types are errors that name the key", "[config]") {
            Case{"pipeline:\n  registration: 5\n", "pipeline.registration", "expected a mapping"},
            Case{"pipeline:\n  frame_period: .nan\n", "pipeline.frame_period", "finite"},
            Case{"reader:\n  max_points: 1e9\n", "reader.max_points", "expected an integer"},
+           Case{"loop_closure:\n  method: on\n", "loop_closure.method",
+                "expected one of: off, scancontext, iris"},
+           Case{"loop_closure: iris\n", "loop_closure", "expected a mapping"},
+           Case{"loop_closure:\n  num_candidates: 2.5\n", "loop_closure.num_candidates",
+                "expected an integer"},
        }) {
     INFO(c.text);
     const ConfigError e = error_of(c.text);
@@ -362,6 +433,14 @@ TEST_CASE("config: bad values are errors that name the key", "[config]") {
                 "pipeline.registration.min_correspondence_distance", "must not exceed"},
            Case{"reader:\n  vertical_correction_deg: 45\n", "reader.vertical_correction_deg",
                 "in [-10, 10]"},
+           Case{"loop_closure:\n  min_keyframe_gap: 0\n", "loop_closure.min_keyframe_gap",
+                "must be an integer in [1, "},
+           Case{"loop_closure:\n  scancontext:\n    accept_distance: 1.5\n",
+                "loop_closure.scancontext.accept_distance", "must be in [0, 1]"},
+           Case{"loop_closure:\n  verification:\n    max_rms: 0\n",
+                "loop_closure.verification.max_rms", "must be > 0"},
+           Case{"loop_closure:\n  iris:\n    max_range: 0.5\n", "loop_closure.iris.max_range",
+                "greater than the descriptor's min_range (1 m)"},
        }) {
     INFO(c.text);
     const ConfigError e = error_of(c.text);
