@@ -1,62 +1,68 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: MIT
-# The test suite under AddressSanitizer + UndefinedBehaviorSanitizer (CMake preset `asan`):
-# configure, build the tests and the example programs the program tests run (no benchmarks),
-# run ctest with halt-on-error sanitizers. Exits non-zero on any failure or sanitizer report.
+# The test suite under AddressSanitizer + UndefinedBehaviorSanitizer, built with clang++ in
+# C++20 (so this stage is also the full clang / C++20 build of every test; scripts/test.sh is the
+# g++ / C++17 one). Halt on the first report; exits non-zero on any failure or report.
 #
-#   scripts/ci_sanitize.sh                          build/asan, every test but the slow ones
-#   FASTLO_ASAN_BUILD_DIR=build/me scripts/ci_sanitize.sh   another build directory
-#   FASTLO_ASAN_EXCLUDE='' scripts/ci_sanitize.sh   run everything (slow: see below)
+#   scripts/ci_sanitize.sh                          build/asan-clang, every library test
+#   FASTLO_ASAN_BUILD_DIR=build/x scripts/ci_sanitize.sh    another build directory
+#   FASTLO_ASAN_CXX=g++ scripts/ci_sanitize.sh     GCC instead (slow: see below)
 #   FASTLO_JOBS=4 scripts/ci_sanitize.sh            build and test parallelism (default: nproc)
 #
-# Budget: ~12 minutes on 2 cores. Tests that exceed it under ASan are excluded by the regex in
-# FASTLO_ASAN_EXCLUDE (default below); they run in the release suite (scripts/test.sh).
+# Every test target is built and run except the five that drive the example programs
+# (programs_*, eval_program, sim_simulate_cli): those need the examples, which this build leaves
+# out; the code they exercise that meets untrusted input (the YAML config loader, the readers)
+# is fuzzed under ASan by scripts/fuzz.sh, and the library code under them is tested here.
+#
+# Why clang: GCC 12 with -fsanitize and -g needs ~460 s for our heaviest test translation unit
+# (variable tracking blows up in the policy-combination tests); clang 14 needs ~70 s at -O1 -g1.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
+cxx="${FASTLO_ASAN_CXX:-clang++}"
+cc="${FASTLO_ASAN_CC:-clang}"
+[ "$cxx" = g++ ] && cc=gcc
+if [ "$cxx" = clang++ ]; then bash scripts/deps.sh ninja-build clang libclang-rt-14-dev; else bash scripts/deps.sh ninja-build; fi
 jobs="${FASTLO_JOBS:-$(nproc)}"
-build="${FASTLO_ASAN_BUILD_DIR:-build/asan}"
-# Tests too slow under ASan for the budget (none excluded yet: the run was not timed to the end).
-default_exclude=''
-exclude="${FASTLO_ASAN_EXCLUDE-$default_exclude}"
+build="${FASTLO_ASAN_BUILD_DIR:-build/asan-clang}"
+# A build directory configured with another generator cannot be reused.
+if [ -f "$build/CMakeCache.txt" ] && ! grep -q "CMAKE_GENERATOR:INTERNAL=Ninja" "$build/CMakeCache.txt"; then
+  rm -rf "$build"
+fi
 # Per-test limit, seconds: a hang fails instead of eating the budget.
 test_timeout="${FASTLO_ASAN_TEST_TIMEOUT:-300}"
 
 start=$(date +%s)
-# The preset's flags plus -Wno-uninitialized: GCC 12 reports its own AVX-512 intrinsics
-# (avx512fintrin.h, `__Y = __Y`) as uninitialised when -fsanitize meets -march=native (GCC bug
-# 105593), and -Werror makes that fatal. The release build keeps the warning for our code.
 san_flags="-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer"
-cmake --preset asan -B "$build" -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES=OFF \
+# -O1 -g1: line tables are all a sanitizer stack trace needs, and -O1 keeps the run fast.
+extra=""
+# GCC 12 reports its own AVX-512 intrinsics (avx512fintrin.h, `__Y = __Y`) as uninitialised when
+# -fsanitize meets -march=native (GCC bug 105593); -Werror would make that fatal.
+[ "$cxx" = g++ ] && extra="-Wno-uninitialized"
+cmake --preset asan -G Ninja -B "$build" -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
+  -DCMAKE_CXX_STANDARD=20 -DCMAKE_CXX_EXTENSIONS=OFF \
+  -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES=OFF \
   -DFASTLO_BUILD_BENCHMARKS=OFF -DFASTLO_BUILD_FUZZERS=OFF \
-  "-DCMAKE_CXX_FLAGS=${san_flags} -Wno-uninitialized" >/dev/null
-# On 2 cores the full suite does not fit CI's budget under ASan (the program and
-# policy-combination translation units take minutes each to compile with sanitizers), so CI
-# builds this set: every reader (the code that meets untrusted bytes), the core math, both maps
-# through the solver, the kernels, the metric, the pose graph and the pipeline on real scans.
-# FASTLO_ASAN_TARGETS=all builds and runs everything.
-default_targets="test_lie test_voxel_key test_point_traits test_io_kitti test_io_ply test_io_pcd
-  test_io_trajectory test_io_cloud test_surfel_registration test_kdtree_plane test_kernel_basic
-  test_eval_metric test_loop_pose_graph test_odometry_real"
-targets="${FASTLO_ASAN_TARGETS:-$default_targets}"
-if [ "$targets" = all ]; then
-  cmake --build "$build" -j "$jobs"
-else
-  # shellcheck disable=SC2086
-  cmake --build "$build" -j "$jobs" --target $targets
-  include=$(echo $targets | sed 's/test_//g; s/ /|/g')
-fi
+  "-DCMAKE_CXX_FLAGS=${san_flags} ${extra}" "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \
+  >/dev/null
+program_tests="programs_custom programs_kitti programs_mid360 eval_program sim_simulate_cli"
+targets=()
+for f in tests/unit/*.cpp tests/integration/*.cpp; do
+  stem=$(basename "$f" .cpp)
+  case " $program_tests " in *" $stem "*) continue ;; esac
+  targets+=("test_$stem")
+done
+# Ninja builds several targets in parallel (CMake's Makefiles run the goals one after another).
+cmake --build "$build" -j "$jobs" --target "${targets[@]}"
 built=$(date +%s)
 
 export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
-ctest_args=(--test-dir "$build" -j "$jobs" --output-on-failure --timeout "$test_timeout")
-if [ -n "$exclude" ]; then ctest_args+=(-E "$exclude"); fi
-if [ -n "${include:-}" ]; then ctest_args+=(-R "^(${include}):"); fi
+exclude="^($(echo $program_tests | sed 's/ /|/g')):|^test_($(echo $program_tests | sed 's/ /|/g'))_NOT_BUILT$"
 status=0
-ctest "${ctest_args[@]}" || status=$?
+ctest --test-dir "$build" -j "$jobs" --output-on-failure --timeout "$test_timeout" -E "$exclude" || status=$?
 end=$(date +%s)
 
-echo "ci_sanitize.sh: build $((built - start)) s, tests $((end - built)) s, total $((end - start)) s" \
-  "(excluded: '${exclude}')"
+echo "ci_sanitize.sh: ${#targets[@]} test programs with $cxx -std=c++20; build $((built - start)) s," \
+  "tests $((end - built)) s, total $((end - start)) s"
 exit "$status"

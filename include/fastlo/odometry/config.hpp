@@ -46,6 +46,9 @@ struct PipelineConfig {
   double retry_inlier_drop = 0.75;
   /// The same trigger when the inlier RMS residual exceeds this times its recent mean (0: off).
   double retry_rms_factor = 2.5;
+  /// ... of its recent mean or of this floor (metres), whichever is larger: a static sensor's
+  /// near-zero RMS must not turn noise into retries.
+  double retry_rms_floor = 0.005;
   /// On the same trigger, one more registration from the prediction with this first
   /// correspondence gate (metres; a jump the prediction missed: a bad stamp, a dropped frame, a
   /// knock). 0 disables. The retry that explains the most points wins.

@@ -178,7 +178,7 @@ class Odometry {
           (inlier_ratio_ > 0.0 &&
            out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_) ||
           (pc.retry_rms_factor > 0.0 && rms_ > 0.0 &&
-           out.registration.rms > pc.retry_rms_factor * rms_);
+           out.registration.rms > pc.retry_rms_factor * std::max(rms_, pc.retry_rms_floor));
       const bool newly_degenerate = out.registration.degenerate && !last_degenerate_;
       if (pc.retry_yaw_deg > 0.0 && collapsed) {
         for (int sgn : {1, -1, 2, -2}) {
