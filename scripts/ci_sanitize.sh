@@ -58,7 +58,7 @@ built=$(date +%s)
 
 export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
-exclude="^($(echo $program_tests | sed 's/ /|/g')):|^test_($(echo $program_tests | sed 's/ /|/g'))_NOT_BUILT$"
+exclude="^($(echo $program_tests | sed 's/ /|/g')):|^test_($(echo $program_tests | sed 's/ /|/g'))_NOT_BUILT"
 status=0
 ctest --test-dir "$build" -j "$jobs" --output-on-failure --timeout "$test_timeout" -E "$exclude" || status=$?
 end=$(date +%s)
