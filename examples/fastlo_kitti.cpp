@@ -139,17 +139,9 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "fastlo_kitti: %zu loops (%s), optimised poses written to %s\n",
                      r.loops.accepted, to_string(cfg.loop.method), optimized_file.c_str());
     }
-    if (!r.error.empty()) {
-      std::fprintf(stderr, "fastlo_kitti: %s\n", r.error.c_str());
-      return 1;
-    }
-    if (r.interrupted) {
-      std::fprintf(stderr, "fastlo_kitti: interrupted after %zu frames\n", r.frames.size());
-      return 130;
-    }
+    return app::exit_status("fastlo_kitti", r);
   } catch (const std::exception& e) {  // ConfigError, IoError: "<path>: <problem>"
     std::fprintf(stderr, "fastlo_kitti: %s\n", e.what());
     return 1;
   }
-  return 0;
 }

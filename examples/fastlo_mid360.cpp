@@ -150,17 +150,9 @@ int main(int argc, char** argv) {
                      "%s_optimized.tum/.kitti\n",
                      r.loops.accepted, to_string(cfg.loop.method), prefix.c_str());
     }
-    if (!r.error.empty()) {
-      std::fprintf(stderr, "fastlo_mid360: %s\n", r.error.c_str());
-      return 1;
-    }
-    if (r.interrupted) {
-      std::fprintf(stderr, "fastlo_mid360: interrupted after %zu frames\n", r.frames.size());
-      return 130;
-    }
+    return app::exit_status("fastlo_mid360", r);
   } catch (const std::exception& e) {  // ConfigError, IoError: "<path>: <problem>"
     std::fprintf(stderr, "fastlo_mid360: %s\n", e.what());
     return 1;
   }
-  return 0;
 }

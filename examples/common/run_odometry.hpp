@@ -288,6 +288,20 @@ inline void print_summary(std::FILE* out, const std::vector<FrameRecord>& frames
 }
 
 /// Write text to path; io::IoError naming the path on failure.
+/// The exit status a program gives after writing what the run produced: 1 with the read error
+/// on stderr ("<prog>: <path>: <problem>"), 130 after Ctrl-C, else 0.
+inline int exit_status(const char* prog, const RunResult& r) {
+  if (!r.error.empty()) {
+    std::fprintf(stderr, "%s: %s\n", prog, r.error.c_str());
+    return 1;
+  }
+  if (r.interrupted) {
+    std::fprintf(stderr, "%s: interrupted after %zu frames\n", prog, r.frames.size());
+    return 130;
+  }
+  return 0;
+}
+
 inline void write_text_file(const std::filesystem::path& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
   out << text;
