@@ -8,6 +8,13 @@ add_library(fastlo_catch_main OBJECT support/catch_main.cpp)
 target_link_libraries(fastlo_catch_main PUBLIC Catch2::Catch2)
 target_compile_features(fastlo_catch_main PUBLIC cxx_std_17)
 
+# The longest-running test programs (several seconds a case in Release, minutes under the
+# sanitizers) get a ctest COST so that `ctest -j` starts them first instead of leaving one of
+# them to run alone at the end (a clean build has no timing history for ctest to go by).
+# Longest first:
+set(FASTLO_LONG_TESTS slam_loop odometry_sim registration_policies hard_inputs loop_detector
+    loop_descriptor_adapter programs_kitti)
+
 # One executable per file in unit/ and integration/, so each can be built on its own:
 #   cmake --build build --target test_<stem>
 function(fastlo_add_test_dir dir)
@@ -28,8 +35,13 @@ function(fastlo_add_test_dir dir)
     if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${dir}/${stem}.cmake")
       include("${CMAKE_CURRENT_SOURCE_DIR}/${dir}/${stem}.cmake")
     endif()
+    list(FIND FASTLO_LONG_TESTS "${stem}" _rank)
+    set(_cost 0)
+    if(_rank GREATER -1)
+      math(EXPR _cost "100 - 10 * ${_rank}")  # the list's first starts first
+    endif()
     catch_discover_tests(${tgt} TEST_PREFIX "${stem}: "
-      PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:")
+      PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:" COST ${_cost})
   endforeach()
 endfunction()
 
