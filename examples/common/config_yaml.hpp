@@ -321,6 +321,8 @@ void visit_config(V& v, ProgramConfig& c) {
     v.real("accept_residual", m.accept_residual, non_negative());
     v.flag("neighborhood_fallback", m.neighborhood_fallback);
     v.real("tile_size", m.tile_size, positive());
+    v.real("weak_weight", m.weak_weight, non_negative());
+    v.real("weak_min_planarity", m.weak_min_planarity, closed(0.0, 1.0));
   });
   v.section("kdtree_map", [&] {
     correspondence::KdTreePlaneMapConfig& m = c.kdtree.map;
@@ -335,6 +337,8 @@ void visit_config(V& v, ProgramConfig& c) {
     v.integer("leaf_size", m.leaf_size, 1, 1 << 20);
     v.integer("rebuild_pending", m.rebuild_pending, 0, 1 << 30);
     v.flag("cache_planes", m.cache_planes);
+    v.real("weak_weight", m.weak_weight, non_negative());
+    v.real("weak_min_planarity", m.weak_min_planarity, closed(0.0, 1.0));
   });
   v.section("loop_closure", [&] {
     auto& s = c.loop.slam;

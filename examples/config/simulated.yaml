@@ -96,6 +96,9 @@ surfel_map:             # used with correspondence: surfel
   neighborhood_fallback: true  # cells too sparse for a plane use their 3x3x3 neighbourhood's
                                # plane (true | false)
   tile_size: 32         # pruning tile edge [m] (> 0)
+  weak_weight: 0        # cells failing the planarity test still answer, as weak planes of quality
+                        # planarity * min(1, max_thickness^2 / l0) * weak_weight; 0 = off [-] (>= 0)
+  weak_min_planarity: 0.1  # ... when (l1 - l0) / l2 reaches this (lines, blobs never) [-] (0 .. 1)
 
 kdtree_map:             # used with correspondence: kdtree
   voxel_size: 0.5       # map points are voxel-downsampled at this edge [m] (> 0)
@@ -109,3 +112,7 @@ kdtree_map:             # used with correspondence: kdtree
   leaf_size: 16         # nanoflann leaf size [-] (>= 1)
   rebuild_pending: 32   # rebuild a chunk's tree once this many points wait unindexed [-] (>= 0)
   cache_planes: true    # fit one plane per map point at insert time (true | false)
+  weak_weight: 0        # neighbourhoods failing the tests above are weak planes of quality
+                        # planarity * min(1, max_plane_thickness^2 / l0) * weak_weight;
+                        # 0 = off [-] (>= 0)
+  weak_min_planarity: 0.1  # ... when (l1 - l0) / l2 reaches this [-] (0 .. 1)

@@ -56,31 +56,39 @@ TEMPLATE_TEST_CASE("KITTI real6: scan 1 against a map of scan 0 moves ~0.7 m for
                    correspondence::KdTreePlaneMap) {
   FASTLO_REQUIRE_DATA(dir, "kitti/real6/velodyne");
   const std::vector<PointXYZI> s0 = kitti_scan(dir, "000000.bin"), s1 = kitti_scan(dir, "000001.bin");
-  // The odometry's defaults: 0.5 m frame voxels into the map, 1.0-1.5 m voxels to register.
-  TestType map;
-  map.insert(downsampled(s0, 0.5), Vec3d::Zero());
-  for (double source_voxel : {0.5, 1.0, 1.5}) {
-    const RegistrationResult r = align(map, downsampled(s1, source_voxel), SE3d::Identity());
-    const Vec3d t = r.pose.translation();
-    INFO("source voxel " << source_voxel << ": " << to_string(r.status) << " after "
-                         << r.iterations << " iterations, t = " << t.transpose() << ", yaw "
-                         << yaw_deg(r.pose) << " deg, inliers " << r.inliers << "/"
-                         << r.source_points);
-    REQUIRE(r.ok());
-    CHECK(t.x() > 0.65);  // forward is +x in the Velodyne frame
-    CHECK(t.norm() < 0.78);
-    CHECK(std::abs(t.y()) < 0.05);
-    CHECK(std::abs(t.z()) < 0.05);
-    CHECK(std::abs(yaw_deg(r.pose)) < 0.5);
-    CHECK_FALSE(r.degenerate);
-    // Matched = inside the final adaptive gate on a plane that passed the planarity test. A map
-    // of ONE scan at 0.5 m has no plane for far ground (rings metres apart) or vegetation, so
-    // this is far below the 90 % the issue hoped for (measured 21-41 %, docs/benchmarks.md);
-    // the floors below catch a regression, not the target.
-    CHECK(r.inlier_ratio() > 0.18);
-    WARN("real6 " << (std::is_same_v<TestType, correspondence::SurfelMap> ? "surfel" : "kdtree")
-                  << " source voxel " << source_voxel << ": |t| " << t.norm() << " m, yaw "
-                  << yaw_deg(r.pose) << " deg, matched " << r.inlier_ratio());
+  // The odometry's defaults: 0.5 m frame voxels into the map, 1.0-1.5 m voxels to register;
+  // with weak planes off (the default) and on.
+  for (double weak : {0.0, 1.0}) {
+    typename TestType::Config mc;
+    mc.weak_weight = weak;
+    TestType map(mc);
+    map.insert(downsampled(s0, 0.5), Vec3d::Zero());
+    for (double source_voxel : {0.5, 1.0, 1.5}) {
+      const RegistrationResult r = align(map, downsampled(s1, source_voxel), SE3d::Identity());
+      const Vec3d t = r.pose.translation();
+      INFO("weak planes " << weak << ", source voxel " << source_voxel << ": "
+                          << to_string(r.status) << " after " << r.iterations
+                          << " iterations, t = " << t.transpose() << ", yaw " << yaw_deg(r.pose)
+                          << " deg, inliers " << r.inliers << "/" << r.source_points);
+      REQUIRE(r.ok());
+      CHECK(t.x() > 0.65);  // forward is +x in the Velodyne frame
+      CHECK(t.norm() < 0.78);
+      CHECK(std::abs(t.y()) < 0.05);
+      CHECK(std::abs(t.z()) < 0.05);
+      CHECK(std::abs(yaw_deg(r.pose)) < 0.5);
+      CHECK_FALSE(r.degenerate);
+      // Matched = inside the final adaptive gate, on a planar surfel or a weak plane. Measured
+      // 21-30 % (surfel) and 31-41 % (kd-tree) with planar matches only, 36-49 % and 44-57 %
+      // with weak planes. Far below the 90 % the issue hoped for, and not reachable by a plane
+      // residual against a map of ONE scan: 7-15 % of the source points fall in no occupied cell
+      // at all (new view, far range), 5-11 % in cells of fewer than 3 points, 14-17 % in cells
+      // whose points lie on a line (one far ground ring), docs/benchmarks.md. The floors catch a
+      // regression.
+      CHECK(r.inlier_ratio() > (weak > 0.0 ? 0.3 : 0.18));
+      WARN("real6 " << (std::is_same_v<TestType, correspondence::SurfelMap> ? "surfel" : "kdtree")
+                    << " weak " << weak << " source voxel " << source_voxel << ": |t| " << t.norm()
+                    << " m, yaw " << yaw_deg(r.pose) << " deg, matched " << r.inlier_ratio());
+    }
   }
 }
 

@@ -94,6 +94,8 @@ surfel_map:
   accept_residual: 0.04
   neighborhood_fallback: false
   tile_size: 20
+  weak_weight: 0.5
+  weak_min_planarity: 0.2
 kdtree_map:
   voxel_size: 0.35
   max_range: 70
@@ -106,6 +108,8 @@ kdtree_map:
   leaf_size: 10
   rebuild_pending: 40
   cache_planes: false
+  weak_weight: 0
+  weak_min_planarity: 0.3
 loop_closure:
   method: iris
   min_keyframe_gap: 40
@@ -228,6 +232,8 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   CHECK(s.accept_residual == 0.04);
   CHECK(s.neighborhood_fallback == false);
   CHECK(s.tile_size == 20.0);
+  CHECK(s.weak_weight == 0.5);
+  CHECK(s.weak_min_planarity == 0.2);
   const auto& d = c.kdtree.map;
   CHECK(d.voxel_size == 0.35);
   CHECK(d.max_range == 70.0);
@@ -238,6 +244,8 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   CHECK(d.min_planarity == 0.05);
   CHECK(d.chunk_size == 12.0);
   CHECK(d.leaf_size == 10);
+  CHECK(d.weak_weight == 0.0);
+  CHECK(d.weak_min_planarity == 0.3);
   CHECK(d.rebuild_pending == 40);
   CHECK(d.cache_planes == false);
   const app::LoopClosureParams& l = c.loop;
@@ -286,7 +294,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   std::vector<std::string> keys;
   leaf_keys(YAML::Load(kAllKeys), "", keys);
   CHECK(keys == app::config_keys());
-  CHECK(app::config_keys().size() == 91u);
+  CHECK(app::config_keys().size() == 95u);
 }
 
 TEST_CASE("config: dump_config and parse_config are inverse", "[config]") {

@@ -16,6 +16,11 @@ struct PlaneMatch {
   double offset = 0.0;
   /// Planarity in [0, 1]: 1 for a perfect plane. Solvers may weight by it.
   double quality = 1.0;
+  /// false: a weak plane, the best fit of a neighbourhood that failed the map's planarity test
+  /// (vegetation, rough ground, a sparse far ring); its quality is reduced by its thickness. The
+  /// solver uses it with that weight but keeps it out of the degeneracy test and the adaptive
+  /// gate, so a weak plane never makes a degenerate direction look constrained.
+  bool planar = true;
   double residual(const Vec3d& q) const { return normal.dot(q) + offset; }
 };
 

@@ -75,6 +75,14 @@ struct KdTreePlaneMapConfig {
   double max_plane_thickness = 0.1;
   double max_flatness = 0.2;
   double min_planarity = 0.0;
+  /// Weak planes: a neighbourhood that fails the tests above but has planarity >=
+  /// weak_min_planarity is still used, with quality planarity * min(1, max_plane_thickness^2 /
+  /// l0) * weak_weight and PlaneMatch::planar = false (see SurfelMapConfig). 0 (the default)
+  /// disables: unlike a 1.5 m surfel cell, a k = 5 neighbourhood that fails these tests is mostly
+  /// an edge or a corner whose normal is noise (measured with weak_weight 1: noise-free recovery
+  /// error 1.04 mm instead of < 1 mm; Tukey under biased outliers worse than L2).
+  double weak_weight = 0.0;
+  double weak_min_planarity = 0.1;
   /// Edge of the cubic chunks that own one KD-tree each (metres; rounded to a whole number of
   /// voxels, >= max_neighbor_distance).
   double chunk_size = 8.0;
@@ -108,6 +116,7 @@ struct CachedPlane {
   /// than k were found): a new point nearer than this changes the fit.
   float reach2 = 0.0f;
   std::uint8_t state = 0;
+  std::uint8_t planar = 1;  // 0: a weak plane (KdTreePlaneMapConfig::weak_weight)
 };
 enum PlaneState : std::uint8_t { kFitted = 0, kNew = 1, kFresh = 2, kStale = 3 };
 
@@ -289,6 +298,7 @@ class KdTreePlaneMap {
       out.normal = Vec3d(pl.nx, pl.ny, pl.nz);
       out.offset = pl.offset;
       out.quality = pl.quality;
+      out.planar = pl.planar != 0;
       return true;
     }
     detail::kdtree_plane::KnnSet<kMaxK> knn(cfg_.k, radius2_);
@@ -298,6 +308,7 @@ class KdTreePlaneMap {
     out.normal = Vec3d(pl.nx, pl.ny, pl.nz);
     out.offset = pl.offset;
     out.quality = pl.quality;
+    out.planar = pl.planar != 0;
     return true;
   }
 
@@ -425,16 +436,22 @@ class KdTreePlaneMap {
     if (!f.valid) return false;
     const double planarity = f.planarity();
     const double l0 = f.eigenvalues[0], l1 = f.eigenvalues[1];
+    double quality = planarity;
+    pl.planar = 1;
     if (!(f.thickness() <= cfg_.max_plane_thickness && planarity >= cfg_.min_planarity &&
-          l0 <= cfg_.max_flatness * cfg_.max_flatness * l1))
-      return false;
+          l0 <= cfg_.max_flatness * cfg_.max_flatness * l1)) {
+      if (!(cfg_.weak_weight > 0.0) || planarity < cfg_.weak_min_planarity) return false;
+      const double t2 = cfg_.max_plane_thickness * cfg_.max_plane_thickness;
+      quality = planarity * cfg_.weak_weight * (l0 > t2 ? t2 / l0 : 1.0);
+      pl.planar = 0;
+    }
     const Eigen::Vector3f nf = f.normal.cast<float>();
     pl.nx = nf.x();
     pl.ny = nf.y();
     pl.nz = nf.z();
     // Offset from the float-rounded normal so that n . centroid + d == 0 holds in use.
     pl.offset = -nf.cast<double>().dot(f.centroid + ref);
-    pl.quality = static_cast<float>(planarity);
+    pl.quality = static_cast<float>(quality);
     return true;
   }
 

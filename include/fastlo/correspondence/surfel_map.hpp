@@ -74,6 +74,17 @@ struct SurfelMapConfig {
   bool neighborhood_fallback = true;
   /// Tile edge for pruning, metres.
   double tile_size = 32.0;
+  /// Weak planes: a cell with at least min_points points whose fit fails the planarity test
+  /// (thick, curved or blob-like: vegetation, rough or sparse ground) still answers queries that
+  /// no planar surfel answers, with quality planarity * min(1, max_thickness^2 / l0) *
+  /// weak_weight and PlaneMatch::planar = false. Cells whose fit has planarity below weak_min_planarity
+  /// (lines, isotropic blobs: no meaningful normal) stay unusable. 0 (the default) disables.
+  /// Off by default because it did not pay in the odometry (docs/benchmarks.md#weak-planes):
+  /// it raises the matched share on real6 (21-30 % -> 36-49 %) and helps the small_gicp pair
+  /// (1.98 -> 1.31 cm), but the simulated drives drift more (HDL-64 400 frames: ATE 1.8 -> 3.0 mm;
+  /// 16-beam loop drive 19.9 -> 29.8 mm).
+  double weak_weight = 0.0;
+  double weak_min_planarity = 0.1;
 };
 
 namespace detail::surfel {
@@ -85,6 +96,7 @@ struct Surfel {
   float quality = 0.0f;
   double offset = 0.0;
   bool planar = false;
+  bool weak = false;  // not planar, but usable as a weak plane (SurfelMapConfig::weak_weight)
 };
 struct Cell {
   Surfel surfel;
@@ -158,20 +170,29 @@ class SurfelMap {
       return false;
     const std::int32_t kx = static_cast<std::int32_t>(fx), ky = static_cast<std::int32_t>(fy),
                        kz = static_cast<std::int32_t>(fz);
-    double best = std::numeric_limits<double>::infinity();
+    double best = std::numeric_limits<double>::infinity(), best_weak = best;
     const Surfel* best_s = nullptr;
+    const Surfel* weak_s = nullptr;
     // A neighbour's plane only counts when it passes within the margin of q: a floor cell next
-    // to a wall must not claim points on the wall.
+    // to a wall must not claim points on the wall. Weak planes answer only when no planar
+    // surfel does.
     auto probe = [&](std::int32_t x, std::int32_t y, std::int32_t z, double limit) {
       if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
         return;
       const auto it = cells_.find(pack_key_unchecked(x, y, z));
-      if (it == cells_.end() || !it->second.surfel.planar) return;
+      if (it == cells_.end()) return;
       const Surfel& s = it->second.surfel;
+      if (!s.planar && !s.weak) return;
       const double r = std::abs(s.normal.cast<double>().dot(q) + s.offset);
-      if (r < best && r <= limit) {
-        best = r;
-        best_s = &s;
+      if (r > limit) return;
+      if (s.planar) {
+        if (r < best) {
+          best = r;
+          best_s = &s;
+        }
+      } else if (r < best_weak) {
+        best_weak = r;
+        weak_s = &s;
       }
     };
     probe(kx, ky, kz, std::numeric_limits<double>::infinity());
@@ -185,10 +206,12 @@ class SurfelMap {
       if (uz < m) probe(kx, ky, kz - 1, lim);
       else if (uz > 1.0 - m) probe(kx, ky, kz + 1, lim);
     }
+    if (!best_s) best_s = weak_s;
     if (!best_s) return false;
     out.normal = best_s->normal.cast<double>();
     out.offset = best_s->offset;
     out.quality = best_s->quality;
+    out.planar = best_s->planar;
     return true;
   }
 
@@ -340,6 +363,17 @@ class SurfelMap {
     // Use the float-rounded normal for the offset so n . centroid + d == 0 holds exactly in use.
     s.offset = -s.normal.cast<double>().dot(f.centroid + origin);
     s.planar = true;
+    s.weak = false;
+  }
+
+  /// A cell that failed the planarity test: usable as a weak plane when its fit has a normal.
+  void set_weak(Surfel& s, const PlaneFit& f, const Vec3d& origin) const {
+    if (!(cfg_.weak_weight > 0.0) || !f.valid || f.planarity() < cfg_.weak_min_planarity) return;
+    const double t2 = cfg_.max_thickness * cfg_.max_thickness;
+    const double l0 = std::max(f.eigenvalues[0], 0.0);
+    set_surfel(s, f, origin, cfg_.weak_weight * (l0 > t2 ? t2 / l0 : 1.0));
+    s.planar = false;
+    s.weak = true;
   }
 
   void refit(std::uint32_t si) {
@@ -349,10 +383,13 @@ class SurfelMap {
     if (it == cells_.end()) return;
     Surfel& s = it.value().surfel;
     s.planar = false;
+    s.weak = false;
     if (st.n < 3.0) return;
     const PlaneFit f = fit_plane_from_moments(st.n, st.sum, st.outer());
     const bool enough =
         st.n >= cfg_.min_points && st.voxels >= static_cast<std::uint32_t>(cfg_.min_voxels);
+    // A weak plane unless the tests below (or the neighbourhood) give a planar surfel.
+    if (st.n >= cfg_.min_points) set_weak(s, f, st.origin);
     if (enough && passes(f)) {
       set_surfel(s, f, st.origin, 1.0);
       return;

@@ -46,6 +46,15 @@ namespace detail {
 /// ICP settings for loop verification: a wider first gate and more iterations than the
 /// odometry's, because the seed (descriptor yaw, zero translation) is up to ~1 m and a few
 /// degrees off, while the odometry's prediction is centimetres off.
+/// The verifier's map: planar surfels only. Its acceptance test (inlier ratio, RMS) is a
+/// hypothesis test calibrated on planar matches; weak planes (vegetation, rough ground) match
+/// about anything and let false loops through (measured on the simulated loop drive: 18 loops
+/// accepted, 60-80 m apart, with weak planes on).
+inline correspondence::SurfelMapConfig loop_map_defaults() {
+  correspondence::SurfelMapConfig c;
+  c.weak_weight = 0.0;
+  return c;
+}
 inline RegistrationConfig loop_registration_defaults() {
   RegistrationConfig c;
   c.max_iterations = 30;
@@ -74,7 +83,7 @@ struct LoopVerificationConfig {
   double source_voxel_size = 1.0;
   RegistrationConfig registration = detail::loop_registration_defaults();
   /// The temporary target map (a SurfelMap in the candidate's sensor frame).
-  correspondence::SurfelMapConfig map{};
+  correspondence::SurfelMapConfig map = detail::loop_map_defaults();
   /// Coarse-to-fine: first an ICP against a SurfelMap of this voxel size (m; 0 = no coarse
   /// stage) with coarse_registration's wide gate. The seed has zero translation while the true
   /// revisit offset is up to a keyframe spacing or a lane away; along a street the fine map's

@@ -32,6 +32,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <vector>
 
@@ -58,7 +59,8 @@ struct RegistrationConfig {
   /// An eigenvalue of the scaled, unweighted information matrix below threshold * (matches)
   /// marks a degenerate direction.
   double degeneracy_threshold = 2e-3;
-  /// Multiply the kernel weight by the plane's quality (planarity).
+  /// Multiply the kernel weight by the plane's quality (planarity). Weak planes
+  /// (PlaneMatch::planar false) are always weighted by their quality.
   bool weight_by_quality = true;
   /// Points per reduction chunk (fixes the summation order).
   std::size_t chunk_size = 512;
@@ -77,26 +79,31 @@ namespace detail {
 /// Upper triangle of J^T W J (21), J^T W r (6), cost, weight sum, count and lever-arm sum.
 struct NormalEquations {
   std::array<double, 21> h{};
-  std::array<double, 21> geo{};  // unweighted J^T J: the geometry alone, for degeneracy
+  // J^T J of the geometry alone (not the kernel weights), for degeneracy: planar matches only
+  // (geometry weight 1; weak planes 0, so they never make a free direction look constrained).
+  std::array<double, 21> geo{};
   std::array<double, 6> g{};
   double cost = 0.0;
   double wsum = 0.0;
   double range2 = 0.0;
+  double geo_n = 0.0;  // sum of the geometry weights
   std::size_t count = 0;
 
-  inline void add(const double* J, double r, double w, double lever2) {
+  inline void add(const double* J, double r, double w, double lever2, double gw) {
     int k = 0;
     for (int a = 0; a < 6; ++a) {
       const double wa = w * J[a];
+      const double ga = gw * J[a];
       for (int b = a; b < 6; ++b, ++k) {
         h[k] += wa * J[b];
-        geo[k] += J[a] * J[b];
+        geo[k] += ga * J[b];
       }
       g[a] += wa * r;
     }
     cost += 0.5 * w * r * r;
     wsum += w;
     range2 += lever2;
+    geo_n += gw;
     ++count;
   }
   void operator+=(const NormalEquations& o) {
@@ -106,6 +113,7 @@ struct NormalEquations {
     cost += o.cost;
     wsum += o.wsum;
     range2 += o.range2;
+    geo_n += o.geo_n;
     count += o.count;
   }
   static Mat6d unpack(const std::array<double, 21>& u) {
@@ -122,6 +130,11 @@ struct NormalEquations {
   Mat6d hessian() const { return unpack(h); }
   Mat6d geometry() const { return unpack(geo); }
   Vec6d gradient() const { return Eigen::Map<const Vec6d>(g.data()); }
+};
+/// The constrained subspace of the last solve: projector in scaled coordinates, and the scale.
+struct Subspace {
+  Mat6d projector = Mat6d::Identity();
+  Vec6d scale = Vec6d::Ones();
 };
 }  // namespace detail
 
@@ -158,12 +171,14 @@ class PointToPlaneIcp {
     partial_.resize(nchunks);
     residual_.resize(n);
     qual_.resize(n);
+    planar_.resize(n);
     jac_.resize(n);
 
     Mat3d R = initial.linear();
     Vec3d t = initial.translation();
     res.status = RegistrationStatus::kMaxIterations;
     detail::NormalEquations ne;
+    detail::Subspace sub;
     double gate = cfg_.max_correspondence_distance;
     Vec3d t_prev2 = t;
     Mat3d R_prev2 = R;
@@ -173,15 +188,19 @@ class PointToPlaneIcp {
         const std::size_t e = std::min(n, (c + 1) * chunk);
         for (std::size_t i = c * chunk; i < e; ++i) {
           double r = 0.0, q = 0.0;  // q is stored even when there is no match
-          residual_[i] = linearize(source[i], map, R, t, gate, jac_[i].data(), r, q)
+          bool planar = true;
+          residual_[i] = linearize(source[i], map, R, t, gate, jac_[i].data(), r, q, planar)
                              ? r
                              : std::numeric_limits<double>::quiet_NaN();
           qual_[i] = q;
+          planar_[i] = planar ? 1 : 0;
         }
       });
+      // The residual distribution (kernel update, next gate) is that of the planar matches:
+      // weak planes are thick by definition and would inflate both.
       abs_.clear();
       for (std::size_t i = 0; i < n; ++i)
-        if (!std::isnan(residual_[i])) abs_.push_back(std::abs(residual_[i]));
+        if (!std::isnan(residual_[i]) && planar_[i]) abs_.push_back(std::abs(residual_[i]));
       kernel::maybe_update(kernel, abs_.data(), abs_.size(), it);
       // Graduated non-convexity: while the gate is wider than its floor, the kernel's scale is
       // widened by the same factor (it sees r / widen), so a redescending kernel far from the
@@ -203,7 +222,8 @@ class PointToPlaneIcp {
           if (std::isnan(r)) continue;
           const double* J = jac_[i].data();
           const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
-          p.add(J, r, weight(kernel, r, qual_[i], widen), lever2);
+          const bool planar = planar_[i] != 0;
+          p.add(J, r, weight(kernel, r, qual_[i], planar, widen), lever2, planar ? 1.0 : 0.0);
         }
       });
       // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate.
@@ -224,7 +244,7 @@ class PointToPlaneIcp {
         return res;
       }
       Vec6d delta;
-      if (!solve(ne, res, delta)) {
+      if (!solve(ne, res, delta, sub)) {
         res.status = RegistrationStatus::kNumericalFailure;
         res.pose = initial;
         return res;
@@ -260,6 +280,19 @@ class PointToPlaneIcp {
       t_prev2 = t_prev;
       R_prev2 = R_prev;
     }
+    // Solution remapping over the whole solve, not only the last step: an early iteration
+    // (wide gate, different correspondences) may have seen a direction as constrained that the
+    // converged geometry leaves free. The total update is projected onto the final constrained
+    // subspace, so the free directions stay exactly at the initial guess.
+    if (res.degenerate) {
+      Vec6d total;
+      total.head<3>() = t - initial.translation();
+      total.tail<3>() = so3::log(R * initial.linear().transpose());
+      const Vec6d scaled = sub.scale.cwiseInverse().asDiagonal() * total;
+      const Vec6d kept = sub.scale.asDiagonal() * (sub.projector * scaled);
+      t = initial.translation() + kept.head<3>();
+      R = so3::exp(kept.tail<3>()) * initial.linear();
+    }
     res.pose.linear() = so3::normalize(R);
     res.pose.translation() = t;
     res.inliers = ne.count;
@@ -271,7 +304,7 @@ class PointToPlaneIcp {
  private:
   template <class Map>
   static bool linearize(const Vec3f& pf, const Map& map, const Mat3d& R, const Vec3d& t,
-                        double gate, double* J, double& r, double& quality) {
+                        double gate, double* J, double& r, double& quality, bool& planar) {
     const Vec3d rp = R * pf.cast<double>();
     const Vec3d q = rp + t;
     PlaneMatch m;
@@ -286,18 +319,21 @@ class PointToPlaneIcp {
     J[4] = c.y();
     J[5] = c.z();
     quality = m.quality;
+    planar = m.planar;
     return true;
   }
 
   template <class Kernel>
-  double weight(const Kernel& k, double r, double quality, double widen) const {
+  double weight(const Kernel& k, double r, double quality, bool planar, double widen) const {
     const double w = k.weight(std::abs(r) / widen);
-    return cfg_.weight_by_quality ? w * quality : w;
+    // A weak plane always carries its quality: it is what makes it weak.
+    return cfg_.weight_by_quality || !planar ? w * quality : w;
   }
 
   /// Solve the (possibly damped) normal equations with degeneracy-aware remapping; fills the
   /// result's eigenvalues, degeneracy flags and covariance.
-  bool solve(const detail::NormalEquations& ne, RegistrationResult& res, Vec6d& delta) const {
+  bool solve(const detail::NormalEquations& ne, RegistrationResult& res, Vec6d& delta,
+             detail::Subspace& sub) const {
     const Mat6d H = ne.hessian();
     const Vec6d g = ne.gradient();
     if (!H.allFinite() || !g.allFinite()) return false;
@@ -315,7 +351,7 @@ class PointToPlaneIcp {
     const Vec6d lam = eg.eigenvalues();
     const Mat6d V = eg.eigenvectors();
     res.eigenvalues = lam;
-    const double floor = cfg_.degeneracy_threshold * static_cast<double>(ne.count);
+    const double floor = cfg_.degeneracy_threshold * ne.geo_n;
     Vec6d keep = Vec6d::Zero();
     unsigned mask = 0;
     for (int i = 0; i < 6; ++i) {
@@ -328,6 +364,8 @@ class PointToPlaneIcp {
     res.degenerate = mask != 0;
     res.degenerate_mask = mask;
     const Mat6d P = V * keep.asDiagonal() * V.transpose();  // onto the constrained subspace
+    sub.projector = P;
+    sub.scale = s;
     // Solve the weighted system restricted to the constrained subspace: (P Hs P + Q) ds = -P gs,
     // Q = the projector onto the degenerate directions, which pins their component to zero.
     Mat6d Hs = S * H * S;
@@ -356,6 +394,7 @@ class PointToPlaneIcp {
   Reduction red_;
   std::vector<detail::NormalEquations> partial_;
   std::vector<double> residual_, qual_, abs_;
+  std::vector<std::uint8_t> planar_;
   std::vector<std::array<double, 6>> jac_;
 };
 
