@@ -1,12 +1,14 @@
 // SPDX-License-Identifier: MIT
 // Hard inputs for the odometry pipeline, over both map policies: empty, tiny, non-finite,
 // duplicated and far-away scans, a sensor change, a dropped frame, a teleport, a static sensor,
-// a corridor, an open field and a scene with 30 % moving points. Each case asserts the frame
-// status, the pose error where the geometry fixes the pose, the prediction where it does not,
-// finite poses throughout, and that a normal frame after the bad one still tracks.
+// a corridor, an open field, scenes with 30 % moving points and 30 % moving source voxels, and
+// a 5-million-point scan. Each case asserts the frame status, the pose error where the geometry
+// fixes the pose, the prediction where it does not, finite poses throughout, and that a normal
+// frame after the bad one still tracks.
 // docs/robustness.md has the table of observed results.
 #include <fastlo/correspondence/kdtree_plane.hpp>
 #include <fastlo/correspondence/surfel_map.hpp>
+#include <fastlo/io/kitti.hpp>
 #include <fastlo/odometry/odometry.hpp>
 #include <fastlo/point/types.hpp>
 #include <fastlo/preprocess/voxel_downsample.hpp>
@@ -15,6 +17,7 @@
 
 #include <bitset>
 #include <cmath>
+#include <fstream>
 #include <limits>
 #include <sstream>
 #include <sys/wait.h>
@@ -24,6 +27,7 @@
 #include <simulator.hpp>
 
 #include "synthetic_scene.hpp"
+#include "test_data.hpp"
 
 using namespace fastlo;
 using fastlo_test::rot_err_deg;
@@ -437,7 +441,7 @@ void static_sensor() {
 }
 }  // namespace
 
-// Library finding: the surfel map's drift is 0.94 mm with GCC 12 -O3 and 2.2 mm with clang 14
+// Library finding: the surfel map's drift is 0.89 mm with GCC 12 -O3 and 2.2 mm with clang 14
 // (-O1, C++20, the sanitizer build): within the 1 mm only by luck of rounding. Both maps keep a
 // small self-registration bias on a static scan; docs/robustness.md.
 TEST_CASE("hard input: static sensor, the same scan 100 times: drift < 1 mm (surfel) [BUG]",
@@ -525,8 +529,8 @@ TEST_CASE("hard input: long corridor is flagged degenerate and x stays at predic
                                             {Vec3d::UnitX()}, false, 1);
 }
 
-// Library finding (see docs/robustness.md): flagged degenerate, yet x moves 0.1-0.3 m a frame
-// away from the prediction.
+// Library finding (see docs/robustness.md): x stays at the prediction since the whole update is
+// remapped, but roll/pitch reach 0.100-0.109 deg in 3 of 14 frames (bound 0.1 deg).
 TEST_CASE("hard input: long corridor is flagged degenerate and x stays at prediction (kdtree) "
           "[BUG]",
           "[odometry][hard][!mayfail]") {
@@ -628,4 +632,158 @@ TEMPLATE_TEST_CASE("hard input: sparse scan (one point per voxel) does not hang"
                  << " (signal 14 = SIGALRM: hung for 20 s)");
   CHECK(WIFEXITED(st));
   CHECK(WEXITSTATUS(st) == 0);
+}
+
+namespace {
+/// A field of /proc/self/status in bytes ("VmRSS", "VmHWM"), or 0 when unavailable.
+std::size_t proc_status_bytes(const std::string& key) {
+  std::ifstream f("/proc/self/status");
+  std::string line;
+  while (std::getline(f, line))
+    if (line.compare(0, key.size() + 1, key + ":") == 0)
+      return static_cast<std::size_t>(std::stoull(line.substr(key.size() + 1))) * 1024u;
+  return 0;
+}
+/// Resets the peak RSS (VmHWM) to the current RSS (Linux >= 4.0); false when not supported.
+bool reset_peak_rss() {
+  std::ofstream f("/proc/self/clear_refs");
+  f << "5";
+  f.flush();
+  return static_cast<bool>(f) && proc_status_bytes("VmHWM") > 0;
+}
+#if defined(__SANITIZE_ADDRESS__)
+constexpr bool kAsan = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+constexpr bool kAsan = true;
+#else
+constexpr bool kAsan = false;
+#endif
+#else
+constexpr bool kAsan = false;
+#endif
+}  // namespace
+
+// Resource bounds: a 5-million-point scan (80 MB as a KITTI .bin). The reader's limit is
+// configurable and reported as an error naming the file; under the default limit the scan is
+// read, and the odometry registers it with memory proportional to its voxels, not its points.
+TEMPLATE_TEST_CASE("hard input: a 5-million-point scan: reader limit, bounded memory",
+                   "[odometry][hard][resources]", FASTLO_MAPS) {
+  constexpr std::size_t kPoints = 5'000'000;
+  Scanner sc(box_world());
+  Odo<TestType> odo(config_for<TestType>());
+  const SE3d T0 = drive(0);
+  for (int k = 0; k < 3; ++k) REQUIRE(finite(odo.process(sc.scan(drive(k)))));
+  // Frame 3 densified to 5M points: every point of the scan repeated with 1 cm jitter.
+  const std::vector<PointXYZ> base = sc.scan(drive(3));
+  REQUIRE(!base.empty());
+  std::vector<PointXYZI> dense;
+  dense.reserve(kPoints);
+  fastlo_test::Rng rng(5);
+  for (std::size_t i = 0; dense.size() < kPoints; ++i) {
+    const PointXYZ& p = base[i % base.size()];
+    dense.push_back({p.x + static_cast<float>(0.01 * rng.normal()),
+                     p.y + static_cast<float>(0.01 * rng.normal()),
+                     p.z + static_cast<float>(0.01 * rng.normal()), 0.0f});
+  }
+  // One directory per map type: ctest runs the two cases in parallel.
+  const auto dir = fastlo_test::tmp_dir(
+      std::is_same_v<TestType, correspondence::SurfelMap> ? "hard_5m_surfel" : "hard_5m_kdtree");
+  const auto file = dir / "000000.bin";
+  io::write_kitti_bin(file, dense);
+  dense.clear();
+  dense.shrink_to_fit();
+
+  // A limit below the scan: an IoError naming the file and the limit, nothing allocated for it.
+  io::ReadOptions small;
+  small.max_points = 1'000'000;
+  try {
+    (void)io::read_kitti_bin<PointXYZI>(file, small);
+    FAIL("a 5M-point file was read under max_points = 1,000,000");
+  } catch (const io::IoError& e) {
+    const std::string what = e.what();
+    INFO(what);
+    CHECK(what.find(file.string()) != std::string::npos);
+    CHECK(what.find("max_points (1000000)") != std::string::npos);
+  }
+
+  // The default limit (20M) reads it; the frame is registered with bounded extra memory.
+  const std::vector<PointXYZ> scan = [&] {
+    std::vector<PointXYZ> s;
+    for (const PointXYZI& p : io::read_kitti_bin<PointXYZI>(file)) s.push_back({p.x, p.y, p.z});
+    return s;
+  }();
+  REQUIRE(scan.size() == kPoints);
+  const bool peak_known = reset_peak_rss();
+  const std::size_t rss0 = proc_status_bytes("VmRSS");
+  const FrameResult r = odo.process(scan);
+  const std::size_t peak = proc_status_bytes("VmHWM");
+  const std::size_t grown = peak > rss0 ? peak - rss0 : 0;
+  const SE3d truth = rel(T0, drive(3));
+  INFO("status " << to_string(r.status) << ", error " << trans_err(r.pose, truth) << " m "
+                 << rot_err_deg(r.pose, truth) << " deg; frame voxels " << r.frame_points
+                 << "; peak RSS grew by " << grown / (1024.0 * 1024.0) << " MiB (input "
+                 << scan.size() * sizeof(PointXYZ) / (1024.0 * 1024.0) << " MiB)");
+  REQUIRE(finite(r));
+  CHECK(r.status == FrameStatus::kTracked);
+  CHECK(trans_err(r.pose, truth) < 0.02);
+  CHECK(rot_err_deg(r.pose, truth) < 0.1);
+  // Per-frame buffers scale with the voxels kept, not the points: measured 4-5 MiB for this
+  // 57 MiB input (64 MiB more before the voxel table's size hint was capped). Sanitizer builds
+  // keep freed memory in quarantine: no bound there.
+  if (!peak_known) WARN("/proc/self/clear_refs cannot reset the peak RSS here: bound not checked");
+  if (!kAsan && peak_known) CHECK(grown < scan.size() * sizeof(PointXYZ) / 4);
+  std::filesystem::remove_all(dir);
+}
+
+// 30 % of the *source voxels* moving: the moving platoon case above is dense near the sensor,
+// ~6 % of the 1.5 m source voxels. Here a fleet of box vehicles spread over the whole 40 m
+// range drives at 0.4 m a frame along +x while the sensor drives through the box world.
+TEMPLATE_TEST_CASE("hard input: 30 % of the source voxels move against the scene",
+                   "[odometry][hard]", FASTLO_MAPS) {
+  auto fleet = [](int k) {
+    Cloud c;
+    fastlo_test::Rng rng(78);
+    const double dx = 0.4 * k;
+    for (int i = -5; i <= 5; ++i)
+      for (int j = -5; j <= 5; ++j) {
+        if (std::abs(i) + std::abs(j) <= 1) continue;  // keep the sensor's own spot free
+        const Vec3d o(7.0 * i + dx, 7.0 * j + 0.5, 0.0);
+        add_rect(c, rng, o, Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, 2.0, 0.3);
+        add_rect(c, rng, o + Vec3d(0, 2, 0), Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, 2.0, 0.3);
+        add_rect(c, rng, o, Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, 2.0, 0.3);
+        add_rect(c, rng, o + Vec3d(4.5, 0, 0), Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, 2.0, 0.3);
+        add_rect(c, rng, o + Vec3d(0, 0, 2.0), Vec3d::UnitX(), Vec3d::UnitY(), 4.5, 2.0, 0.3);
+      }
+    return c;
+  };
+  Scanner sc(box_world());
+  Odo<TestType> odo(config_for<TestType>());
+  const SE3d T0 = drive(0);
+  double max_e = 0.0, max_ed = 0.0, min_vox_frac = 1.0;
+  int not_tracked = 0;
+  for (int k = 0; k < 20; ++k) {
+    const SE3d T = drive(k);
+    const std::vector<PointXYZ> stat = sc.scan(T);
+    const std::vector<PointXYZ> all = sc.scan(T, fleet(k));
+    const std::vector<PointXYZ> moving(all.begin() + static_cast<std::ptrdiff_t>(stat.size()),
+                                       all.end());
+    // Share of the source voxels (1.5 m) that hold a moving point.
+    const double vox_frac =
+        static_cast<double>(preprocess::voxel_downsample(moving, 1.5).size()) /
+        static_cast<double>(preprocess::voxel_downsample(all, 1.5).size());
+    min_vox_frac = std::min(min_vox_frac, vox_frac);
+    const FrameResult r = odo.process(all);
+    REQUIRE(finite(r));
+    if (k > 0 && r.status != FrameStatus::kTracked) ++not_tracked;
+    max_e = std::max(max_e, trans_err(r.pose, rel(T0, T)));
+    max_ed = std::max(max_ed, rot_err_deg(r.pose, rel(T0, T)));
+  }
+  INFO("moving share >= " << min_vox_frac << " of the 1.5 m source voxels; frames not tracked "
+                          << not_tracked << "; max error " << max_e << " m " << max_ed
+                          << " deg");
+  CHECK(min_vox_frac >= 0.3);
+  CHECK(not_tracked == 0);
+  CHECK(max_e < 0.05);
+  CHECK(max_ed < 0.2);
 }

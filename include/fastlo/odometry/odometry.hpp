@@ -315,7 +315,10 @@ class Odometry {
     moments_.clear();
     constexpr bool with_moments = kMapTakesMoments;
     const float moment_cap = static_cast<float>(pc.max_points_per_voxel);
-    table_.reset(scan.size() / 4 + 64);
+    // Sized for a KITTI scan's voxels (a quarter of the points), but capped: the table grows at
+    // load 1/2 anyway, and a 5-million-point scan of an ordinary scene (31k voxels) would
+    // otherwise allocate 64 MB of slots for it.
+    table_.reset(std::min<std::size_t>(scan.size() / 4 + 64, std::size_t{1} << 17));
     double t_min = std::numeric_limits<double>::infinity();
     double t_max = -std::numeric_limits<double>::infinity();
     std::size_t invalid = 0;
