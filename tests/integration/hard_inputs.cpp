@@ -105,6 +105,16 @@ void add_rect(Cloud& c, fastlo_test::Rng& rng, const Vec3d& o, const Vec3d& u, c
                       .cast<float>());
 }
 
+/// A box vehicle 4.5 m long (x), 2 m wide (y) and `height` high at corner o: its four sides and
+/// roof (planar faces, so they make surfels like the static scene).
+void add_vehicle(Cloud& c, fastlo_test::Rng& rng, const Vec3d& o, double height, double spacing) {
+  add_rect(c, rng, o, Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, height, spacing);
+  add_rect(c, rng, o + Vec3d(0, 2, 0), Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, height, spacing);
+  add_rect(c, rng, o, Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, height, spacing);
+  add_rect(c, rng, o + Vec3d(4.5, 0, 0), Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, height, spacing);
+  add_rect(c, rng, o + Vec3d(0, 0, height), Vec3d::UnitX(), Vec3d::UnitY(), 4.5, 2.0, spacing);
+}
+
 template <class Map>
 using Odo = Odometry<PointXYZ, Map>;
 
@@ -441,7 +451,7 @@ void static_sensor() {
 }
 }  // namespace
 
-// Library finding: the surfel map's drift is 0.89 mm with GCC 12 -O3 and 2.2 mm with clang 14
+// Library finding: the surfel map's drift is 0.94 mm with GCC 12 -O3 and 2.2 mm with clang 14
 // (-O1, C++20, the sanitizer build): within the 1 mm only by luck of rounding. Both maps keep a
 // small self-registration bias on a static scan; docs/robustness.md.
 TEST_CASE("hard input: static sensor, the same scan 100 times: drift < 1 mm (surfel) [BUG]",
@@ -555,12 +565,7 @@ TEMPLATE_TEST_CASE("hard input: 30 % of the points move against the scene",
     const double dx = -0.4 * k;
     for (int i = 0; i < 6; ++i)
       for (int side = -1; side <= 1; side += 2) {
-        const Vec3d o(-8.0 + 6.0 * i + dx, 1.0 + side * 5.0, 0.0);
-        add_rect(c, rng, o, Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, 2.5, 0.1);
-        add_rect(c, rng, o + Vec3d(0, 2, 0), Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, 2.5, 0.1);
-        add_rect(c, rng, o, Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, 2.5, 0.1);
-        add_rect(c, rng, o + Vec3d(4.5, 0, 0), Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, 2.5, 0.1);
-        add_rect(c, rng, o + Vec3d(0, 0, 2.5), Vec3d::UnitX(), Vec3d::UnitY(), 4.5, 2.0, 0.1);
+        add_vehicle(c, rng, Vec3d(-8.0 + 6.0 * i + dx, 1.0 + side * 5.0, 0.0), 2.5, 0.1);
       }
     return c;
   };
@@ -748,12 +753,7 @@ TEMPLATE_TEST_CASE("hard input: 30 % of the source voxels move against the scene
     for (int i = -5; i <= 5; ++i)
       for (int j = -5; j <= 5; ++j) {
         if (std::abs(i) + std::abs(j) <= 1) continue;  // keep the sensor's own spot free
-        const Vec3d o(7.0 * i + dx, 7.0 * j + 0.5, 0.0);
-        add_rect(c, rng, o, Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, 2.0, 0.3);
-        add_rect(c, rng, o + Vec3d(0, 2, 0), Vec3d::UnitX(), Vec3d::UnitZ(), 4.5, 2.0, 0.3);
-        add_rect(c, rng, o, Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, 2.0, 0.3);
-        add_rect(c, rng, o + Vec3d(4.5, 0, 0), Vec3d::UnitY(), Vec3d::UnitZ(), 2.0, 2.0, 0.3);
-        add_rect(c, rng, o + Vec3d(0, 0, 2.0), Vec3d::UnitX(), Vec3d::UnitY(), 4.5, 2.0, 0.3);
+        add_vehicle(c, rng, Vec3d(7.0 * i + dx, 7.0 * j + 0.5, 0.0), 2.0, 0.3);
       }
     return c;
   };

@@ -78,6 +78,12 @@ struct PlaneFit {
   }
   /// Thickness: standard deviation along the normal.
   double thickness() const { return std::sqrt(std::max(0.0, eigenvalues[0])); }
+  /// min(1, (max_thickness / thickness)^2): the down-weighting of a weak plane (one thicker
+  /// than a map's planarity test allows) by its variance along the normal.
+  double thickness_weight(double max_thickness) const {
+    const double t2 = max_thickness * max_thickness;
+    return eigenvalues[0] > t2 ? t2 / eigenvalues[0] : 1.0;
+  }
 };
 
 /// Fit a plane to n points given their sum and sum of outer products (numerically safe for map

@@ -441,8 +441,7 @@ class KdTreePlaneMap {
     if (!(f.thickness() <= cfg_.max_plane_thickness && planarity >= cfg_.min_planarity &&
           l0 <= cfg_.max_flatness * cfg_.max_flatness * l1)) {
       if (!(cfg_.weak_weight > 0.0) || planarity < cfg_.weak_min_planarity) return false;
-      const double t2 = cfg_.max_plane_thickness * cfg_.max_plane_thickness;
-      quality = planarity * cfg_.weak_weight * (l0 > t2 ? t2 / l0 : 1.0);
+      quality = planarity * cfg_.weak_weight * f.thickness_weight(cfg_.max_plane_thickness);
       pl.planar = 0;
     }
     const Eigen::Vector3f nf = f.normal.cast<float>();

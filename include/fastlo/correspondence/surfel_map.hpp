@@ -77,8 +77,9 @@ struct SurfelMapConfig {
   /// Weak planes: a cell with at least min_points points whose fit fails the planarity test
   /// (thick, curved or blob-like: vegetation, rough or sparse ground) still answers queries that
   /// no planar surfel answers, with quality planarity * min(1, max_thickness^2 / l0) *
-  /// weak_weight and PlaneMatch::planar = false. Cells whose fit has planarity below weak_min_planarity
-  /// (lines, isotropic blobs: no meaningful normal) stay unusable. 0 (the default) disables.
+  /// weak_weight and PlaneMatch::planar = false. Cells whose fit has planarity below
+  /// weak_min_planarity (lines, isotropic blobs: no meaningful normal) stay unusable. 0 (the
+  /// default) disables.
   /// Off by default because it did not pay in the odometry (docs/benchmarks.md#weak-planes):
   /// it raises the matched share on real6 (21-30 % -> 36-49 %) and helps the small_gicp pair
   /// (1.98 -> 1.31 cm), but the simulated drives drift more (HDL-64 400 frames: ATE 1.8 -> 3.0 mm;
@@ -369,9 +370,7 @@ class SurfelMap {
   /// A cell that failed the planarity test: usable as a weak plane when its fit has a normal.
   void set_weak(Surfel& s, const PlaneFit& f, const Vec3d& origin) const {
     if (!(cfg_.weak_weight > 0.0) || !f.valid || f.planarity() < cfg_.weak_min_planarity) return;
-    const double t2 = cfg_.max_thickness * cfg_.max_thickness;
-    const double l0 = std::max(f.eigenvalues[0], 0.0);
-    set_surfel(s, f, origin, cfg_.weak_weight * (l0 > t2 ? t2 / l0 : 1.0));
+    set_surfel(s, f, origin, cfg_.weak_weight * f.thickness_weight(cfg_.max_thickness));
     s.planar = false;
     s.weak = true;
   }

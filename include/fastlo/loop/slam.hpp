@@ -43,9 +43,6 @@
 namespace fastlo {
 
 namespace detail {
-/// ICP settings for loop verification: a wider first gate and more iterations than the
-/// odometry's, because the seed (descriptor yaw, zero translation) is up to ~1 m and a few
-/// degrees off, while the odometry's prediction is centimetres off.
 /// The verifier's map: planar surfels only. Its acceptance test (inlier ratio, RMS) is a
 /// hypothesis test calibrated on planar matches; weak planes (vegetation, rough ground) match
 /// about anything and let false loops through (measured on the simulated loop drive: 18 loops
@@ -55,6 +52,9 @@ inline correspondence::SurfelMapConfig loop_map_defaults() {
   c.weak_weight = 0.0;
   return c;
 }
+/// ICP settings for loop verification: a wider first gate and more iterations than the
+/// odometry's, because the seed (descriptor yaw, zero translation) is up to ~1 m and a few
+/// degrees off, while the odometry's prediction is centimetres off.
 inline RegistrationConfig loop_registration_defaults() {
   RegistrationConfig c;
   c.max_iterations = 30;

@@ -79,32 +79,33 @@ namespace detail {
 /// Upper triangle of J^T W J (21), J^T W r (6), cost, weight sum, count and lever-arm sum.
 struct NormalEquations {
   std::array<double, 21> h{};
-  // J^T J of the geometry alone (not the kernel weights), for degeneracy: planar matches only
-  // (geometry weight 1; weak planes 0, so they never make a free direction look constrained).
+  // Unweighted J^T J of the planar matches: the geometry alone, for degeneracy (weak planes are
+  // left out, so they never make a free direction look constrained).
   std::array<double, 21> geo{};
   std::array<double, 6> g{};
   double cost = 0.0;
   double wsum = 0.0;
   double range2 = 0.0;
-  double geo_n = 0.0;  // sum of the geometry weights
   std::size_t count = 0;
+  std::size_t planar = 0;  // matches in geo
 
-  inline void add(const double* J, double r, double w, double lever2, double gw) {
+  inline void add(const double* J, double r, double w, double lever2, bool on_plane) {
     int k = 0;
     for (int a = 0; a < 6; ++a) {
       const double wa = w * J[a];
-      const double ga = gw * J[a];
-      for (int b = a; b < 6; ++b, ++k) {
-        h[k] += wa * J[b];
-        geo[k] += ga * J[b];
-      }
+      for (int b = a; b < 6; ++b, ++k) h[k] += wa * J[b];
       g[a] += wa * r;
+    }
+    if (on_plane) {
+      k = 0;
+      for (int a = 0; a < 6; ++a)
+        for (int b = a; b < 6; ++b, ++k) geo[k] += J[a] * J[b];
     }
     cost += 0.5 * w * r * r;
     wsum += w;
     range2 += lever2;
-    geo_n += gw;
     ++count;
+    planar += on_plane ? 1 : 0;
   }
   void operator+=(const NormalEquations& o) {
     for (int k = 0; k < 21; ++k) h[k] += o.h[k];
@@ -113,8 +114,8 @@ struct NormalEquations {
     cost += o.cost;
     wsum += o.wsum;
     range2 += o.range2;
-    geo_n += o.geo_n;
     count += o.count;
+    planar += o.planar;
   }
   static Mat6d unpack(const std::array<double, 21>& u) {
     Mat6d H;
@@ -223,7 +224,7 @@ class PointToPlaneIcp {
           const double* J = jac_[i].data();
           const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
           const bool planar = planar_[i] != 0;
-          p.add(J, r, weight(kernel, r, qual_[i], planar, widen), lever2, planar ? 1.0 : 0.0);
+          p.add(J, r, weight(kernel, r, qual_[i], planar, widen), lever2, planar);
         }
       });
       // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate.
@@ -351,7 +352,7 @@ class PointToPlaneIcp {
     const Vec6d lam = eg.eigenvalues();
     const Mat6d V = eg.eigenvectors();
     res.eigenvalues = lam;
-    const double floor = cfg_.degeneracy_threshold * ne.geo_n;
+    const double floor = cfg_.degeneracy_threshold * static_cast<double>(ne.planar);
     Vec6d keep = Vec6d::Zero();
     unsigned mask = 0;
     for (int i = 0; i < 6; ++i) {
