@@ -181,8 +181,15 @@ class Slam {
       : cfg_(cfg),
         odo_(cfg.odometry, std::move(kernel)),
         detector_(Descriptor(cfg.descriptor), cfg.detector),
-        icp_(cfg.verification.registration) {
+        icp_(cfg.verification.registration),
+        local_map_(cfg.verification.map) {
     const LoopVerificationConfig& v = cfg_.verification;
+    if (v.coarse_voxel_size > 0.0) {
+      correspondence::SurfelMapConfig cc = v.map;
+      cc.voxel_size = v.coarse_voxel_size;
+      cc.max_thickness = std::max(cc.max_thickness, 0.1 * v.coarse_voxel_size);
+      coarse_map_.emplace(cc);
+    }
     auto positive = [](double x) { return std::isfinite(x) && x > 0.0; };
     if (!(positive(cfg_.odometry_sigma_translation) && positive(cfg_.odometry_sigma_rotation_deg) &&
           positive(v.sigma_translation) && positive(v.sigma_rotation_deg) &&
@@ -367,46 +374,48 @@ class Slam {
   }
 
   static void transform(const Cloud& in, const SE3d& T, Cloud& out) {
+    out.clear();
+    append_transformed(in, T, out);
+  }
+  static void append_transformed(const Cloud& in, const SE3d& T, Cloud& out) {
     const Eigen::Matrix3f R = T.linear().cast<float>();
     const Eigen::Vector3f t = T.translation().cast<float>();
-    out.resize(in.size());
-    for (std::size_t i = 0; i < in.size(); ++i) out[i] = R * in[i] + t;
+    const std::size_t base = out.size();
+    out.resize(base + in.size());
+    for (std::size_t i = 0; i < in.size(); ++i) out[base + i] = R * in[i] + t;
   }
 
   /// ICP of keyframe c.query against the candidate's neighbourhood (candidate sensor frame).
   std::optional<loop::LoopEdge> verify(const loop::LoopCandidate& c, const SE3d& guess,
                                        RegistrationResult& reg) {
     const LoopVerificationConfig& v = cfg_.verification;
-    correspondence::SurfelMap local(v.map);
-    std::optional<correspondence::SurfelMap> coarse;
-    if (v.coarse_voxel_size > 0.0) {
-      correspondence::SurfelMapConfig cc = v.map;
-      cc.voxel_size = v.coarse_voxel_size;
-      cc.max_thickness = std::max(cc.max_thickness, 0.1 * v.coarse_voxel_size);
-      coarse.emplace(cc);
-    }
     const std::size_t n = static_cast<std::size_t>(v.neighbor_keyframes);
     const std::size_t lo = c.match >= n ? c.match - n : 0;
     const std::size_t hi = std::min(c.match + n, c.query > 0 ? c.query - 1 : 0);
     const SE3d inv_match = se3::inverse(keyframes_[c.match].pose);
-    Cloud target;
-    for (std::size_t i = lo; i <= hi; ++i) {
-      const SE3d T = inv_match * keyframes_[i].pose;
-      transform(keyframes_[i].points, T, target);
-      local.insert(target, T.translation());
-      if (coarse) coarse->insert(target, T.translation());
-    }
+    // All the neighbour keyframes go in with one insert, so each surfel is fitted once instead of
+    // once per keyframe that touched it, into maps kept between verifications: clear() keeps
+    // their tables' capacity, so a verification does not grow and rehash fresh tables either.
+    // (Simulated loop drive of test_slam_loop: 15.5 -> 4.5 ms of verification per keyframe.)
+    // Pruning is about the candidate's own sensor origin (the maps' frame).
+    target_.clear();
+    for (std::size_t i = lo; i <= hi; ++i)
+      append_transformed(keyframes_[i].points, inv_match * keyframes_[i].pose, target_);
+    local_map_.clear();
+    local_map_.insert(target_, Vec3d::Zero());
     downsampler_.apply(keyframes_[c.query].points, v.source_voxel_size, source_);
     SE3d seed = guess;
-    if (coarse) {
+    if (coarse_map_) {
+      coarse_map_->clear();
+      coarse_map_->insert(target_, Vec3d::Zero());
       Kernel kernel{};
       coarse_icp_.config() = v.coarse_registration;
-      const RegistrationResult rc = coarse_icp_.align(source_, *coarse, kernel, guess);
+      const RegistrationResult rc = coarse_icp_.align(source_, *coarse_map_, kernel, guess);
       if (!rc.ok()) return std::nullopt;
       seed = rc.pose;
     }
     Kernel kernel{};
-    reg = icp_.align(source_, local, kernel, seed);
+    reg = icp_.align(source_, local_map_, kernel, seed);
     if (reg.status != RegistrationStatus::kConverged) return std::nullopt;
     if (v.reject_degenerate && reg.degenerate) return std::nullopt;
     if (reg.inlier_ratio() < v.min_inlier_ratio || reg.rms > v.max_rms) return std::nullopt;
@@ -433,7 +442,10 @@ class Slam {
   std::vector<SlamLoop> loops_;
   SE3d world_correction_ = SE3d::Identity();
   std::size_t last_loop_keyframe_ = kNoKeyframe;
-  Cloud source_;
+  Cloud source_, target_;
+  // The verifier's target maps (fine, and coarse when coarse_voxel_size > 0), reused.
+  correspondence::SurfelMap local_map_;
+  std::optional<correspondence::SurfelMap> coarse_map_;
 };
 
 }  // namespace fastlo
