@@ -267,41 +267,27 @@ class SurfelMap {
                               static_cast<std::int32_t>(std::floor(q.z() * inv_cell_)));
   }
 
+  /// One point: the same statistics as add_block(p, 1, 0, 0), without the 3x3 moment shift.
   void insert_point(const Vec3d& p) {
-    add_block(p, 1.0, Vec3d::Zero(), Mat3d::Zero());
+    const std::uint32_t si = count_into_voxel(p, 1.0, p.cast<float>());
+    if (si == kNoCell) return;
+    CellStats& st = stats_[si];
+    const Vec3d d = p - st.origin;
+    st.n += 1.0;
+    st.sum += d;
+    st.xx[0] += d.x() * d.x();
+    st.xx[1] += d.x() * d.y();
+    st.xx[2] += d.x() * d.z();
+    st.xx[3] += d.y() * d.y();
+    st.xx[4] += d.y() * d.z();
+    st.xx[5] += d.z() * d.z();
+    mark_dirty(si);
   }
 
   /// Add n points with mean anchor + sum / n and second moments `outer` about the anchor.
   void add_block(const Vec3d& anchor, double n, const Vec3d& sum, const Mat3d& outer) {
-    const double sx = std::floor(anchor.x() * inv_v0_), sy = std::floor(anchor.y() * inv_v0_),
-                 sz = std::floor(anchor.z() * inv_v0_);
-    if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
-      return;
-    const std::int32_t vx = static_cast<std::int32_t>(sx), vy = static_cast<std::int32_t>(sy),
-                       vz = static_cast<std::int32_t>(sz);
-    const std::uint64_t vkey = pack_key_unchecked(vx, vy, vz);
-    const Vec3f mean = (anchor + sum / n).cast<float>();
-    auto vit = voxels_.find(vkey);
-    std::uint32_t si;
-    if (vit != voxels_.end()) {
-      Voxel& v = vit.value();
-      if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return;
-      const float nf = static_cast<float>(n);
-      v.mean += (mean - v.mean) * (nf / (static_cast<float>(v.count) + nf));
-      v.count += static_cast<std::uint32_t>(n);
-      si = v.stats;
-    } else {
-      const std::int32_t f = cfg_.cell_factor;
-      const std::int32_t cx = detail::floor_div(vx, f), cy = detail::floor_div(vy, f),
-                         cz = detail::floor_div(vz, f);
-      si = cell_for(cx, cy, cz);
-      Voxel v;
-      v.mean = mean;
-      v.count = static_cast<std::uint32_t>(n);
-      v.stats = si;
-      voxels_.emplace(vkey, v);
-      ++stats_[si].voxels;
-    }
+    const std::uint32_t si = count_into_voxel(anchor, n, (anchor + sum / n).cast<float>());
+    if (si == kNoCell) return;
     CellStats& st = stats_[si];
     const Vec3d d = anchor - st.origin;
     // Shift the block's moments from its anchor to the cell corner.
@@ -314,6 +300,45 @@ class SurfelMap {
     st.xx[3] += o(1, 1);
     st.xx[4] += o(1, 2);
     st.xx[5] += o(2, 2);
+    mark_dirty(si);
+  }
+
+  static constexpr std::uint32_t kNoCell = std::numeric_limits<std::uint32_t>::max();
+
+  /// Counts n points of the given mean into the level-0 voxel of p (creating it and its cell
+  /// when new) and returns the cell's stats index; kNoCell when the voxel is full or p is out of
+  /// the key range (the points are then ignored).
+  std::uint32_t count_into_voxel(const Vec3d& p, double n, const Vec3f& mean) {
+    const double sx = std::floor(p.x() * inv_v0_), sy = std::floor(p.y() * inv_v0_),
+                 sz = std::floor(p.z() * inv_v0_);
+    if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
+      return kNoCell;
+    const std::int32_t vx = static_cast<std::int32_t>(sx), vy = static_cast<std::int32_t>(sy),
+                       vz = static_cast<std::int32_t>(sz);
+    const std::uint64_t vkey = pack_key_unchecked(vx, vy, vz);
+    auto vit = voxels_.find(vkey);
+    if (vit != voxels_.end()) {
+      Voxel& v = vit.value();
+      if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return kNoCell;
+      const float nf = static_cast<float>(n);
+      v.mean += (mean - v.mean) * (nf / (static_cast<float>(v.count) + nf));
+      v.count += static_cast<std::uint32_t>(n);
+      return v.stats;
+    }
+    const std::int32_t f = cfg_.cell_factor;
+    const std::uint32_t si =
+        cell_for(detail::floor_div(vx, f), detail::floor_div(vy, f), detail::floor_div(vz, f));
+    Voxel v;
+    v.mean = mean;
+    v.count = static_cast<std::uint32_t>(n);
+    v.stats = si;
+    voxels_.emplace(vkey, v);
+    ++stats_[si].voxels;
+    return si;
+  }
+
+  void mark_dirty(std::uint32_t si) {
+    CellStats& st = stats_[si];
     if (!st.dirty) {
       st.dirty = true;
       dirty_.push_back(si);
