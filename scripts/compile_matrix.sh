@@ -1,18 +1,24 @@
 #!/usr/bin/env bash
 # SPDX-License-Identifier: MIT
-# Every test translation unit, with the build's own flags (-Wall -Wextra -Wpedantic -Werror and
-# the rest, from compile_commands.json), checked by the compiler/standard combinations that the
-# two full builds do not cover: g++ -std=c++20 and clang++ -std=c++17. (scripts/test.sh builds
-# and runs everything with g++ in C++17; scripts/ci_sanitize.sh builds and runs the tests with
-# clang++ in C++20.) The check is -fsyntax-only: the front end in full (parsing, every template
-# instantiation, every front-end warning as an error) without code generation, which costs
-# about half of a g++ -O3 compile and a fifth with clang.
+# The compiler/standard combinations that the two full builds do not cover (scripts/test.sh
+# builds and runs everything with g++ in C++17; scripts/ci_sanitize.sh builds and runs the tests
+# with clang++ in C++20), checked with the build's own flags (-Wall -Wextra -Wpedantic -Werror
+# and the rest, from compile_commands.json):
+#   clang++ -std=c++17  every test translation unit, and tests/compile/instantiate_all.cpp;
+#   g++ -std=c++20      tests/compile/instantiate_all.cpp: every public header with every map x
+#                       kernel x point type instantiated. The library is what users compile in
+#                       their own standard; the 35 test units would cost ~235 s here instead
+#                       of ~45 s, for test code that the other three pairs already check.
+# The check is -fsyntax-only: the front end in full (parsing, every template instantiation,
+# every front-end warning as an error) without code generation, which costs about half of a
+# g++ -O3 compile and a fifth with clang.
 #
 #   scripts/compile_matrix.sh                  both combinations
-#   FASTLO_MATRIX="clang++:c++20" scripts/compile_matrix.sh     others (space-separated)
+#   FASTLO_MATRIX="g++:c++20:all" scripts/compile_matrix.sh    others (space-separated
+#                                              compiler:standard[:all|:library]; default: all)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-combos="${FASTLO_MATRIX:-g++:c++20 clang++:c++17}"
+combos="${FASTLO_MATRIX:-g++:c++20:library clang++:c++17:all}"
 case "$combos" in *clang*) bash scripts/deps.sh clang ;; *) bash scripts/deps.sh ;; esac
 jobs="${FASTLO_JOBS:-$(nproc)}"
 build="${FASTLO_MATRIX_BUILD_DIR:-build/matrix}"
@@ -21,7 +27,7 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DCMAKE_EXPORT_COMPILE_COMMAND
   -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES=OFF -DFASTLO_BUILD_BENCHMARKS=OFF \
   -DFASTLO_BUILD_FUZZERS=OFF >/dev/null
 list="$build/matrix_units.tsv"
-cmake -DIN="$build/compile_commands.json" -DOUT="$list" -DFILTER="/tests/(unit|integration)/" \
+cmake -DIN="$build/compile_commands.json" -DOUT="$list" -DFILTER="/tests/(unit|integration|compile)/" \
   -P cmake/compile_commands_to_list.cmake
 units=$(wc -l <"$list")
 [ "$units" -gt 0 ] || { echo "compile_matrix.sh: no test units in $build/compile_commands.json"; exit 1; }
@@ -40,18 +46,36 @@ check_one() {  # <compiler> <std> <file> <flags...>
 }
 export -f check_one
 
-status=0
+# One job list over every combination, so that the units of one keep both cores busy while
+# another's single unit runs (the library unit goes first: it is the longest).
+jobs_file="$build/matrix_jobs.txt"
+: >"$jobs_file"
+summary=""
 for combo in $combos; do
-  cxx="${combo%%:*}" std="${combo##*:}"
-  t0=$(date +%s)
+  IFS=: read -r cxx std scope <<<"$combo"
+  scope="${scope:-all}"
+  units_file="$list"
+  if [ "$scope" = library ]; then
+    units_file="$build/matrix_units_library.tsv"
+    grep -F "/tests/compile/instantiate_all.cpp" "$list" >"$units_file" || true
+  fi
+  n=$(wc -l <"$units_file")
+  [ "$n" -gt 0 ] || { echo "compile_matrix.sh: no units for $combo"; exit 1; }
+  summary="$summary $cxx -std=$std: $n units ($scope);"
   # One shell command line per unit; each is parsed once, by eval (the flags carry quoted
   # definitions such as -DFASTLO_SOURCE_DIR=\"...\").
-  # shellcheck disable=SC2016
-  if ! while IFS=$'\t' read -r file flags; do printf '%s\0' "check_one $cxx $std '$file' $flags"; done <"$list" |
-      xargs -0 -n 1 -P "$jobs" bash -c 'eval "$1"' _; then
-    status=1
-  fi
-  echo "compile_matrix.sh: $cxx -std=$std, $units test units: $([ $status -eq 0 ] && echo ok || echo FAILED) in $(( $(date +%s) - t0 )) s"
+  while IFS=$'\t' read -r file flags; do
+    line="check_one $cxx $std '$file' $flags"
+    if [ "$scope" = library ]; then
+      { echo "$line"; cat "$jobs_file"; } >"$jobs_file.tmp" && mv "$jobs_file.tmp" "$jobs_file"
+    else
+      echo "$line" >>"$jobs_file"
+    fi
+  done <"$units_file"
 done
+status=0
+# shellcheck disable=SC2016
+tr '\n' '\0' <"$jobs_file" | xargs -0 -n 1 -P "$jobs" bash -c 'eval "$1"' _ || status=1
+echo "compile_matrix.sh:$summary $([ $status -eq 0 ] && echo ok || echo FAILED)"
 echo "compile_matrix.sh: total $(( $(date +%s) - start )) s"
 exit "$status"

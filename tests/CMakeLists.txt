@@ -49,5 +49,11 @@ file(MAKE_DIRECTORY "${CMAKE_CURRENT_BINARY_DIR}/tmp")
 fastlo_add_test_dir(unit)
 fastlo_add_test_dir(integration)
 
+# Every public header with every policy combination instantiated: checked by
+# scripts/compile_matrix.sh (g++ -std=c++20), not part of the normal build.
+add_library(fastlo_instantiate_all OBJECT EXCLUDE_FROM_ALL compile/instantiate_all.cpp)
+target_link_libraries(fastlo_instantiate_all PRIVATE fastlo::fastlo)
+fastlo_private_flags(fastlo_instantiate_all)
+
 add_subdirectory(compile_fail)
 add_subdirectory(consumer)
