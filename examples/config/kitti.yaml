@@ -104,7 +104,7 @@ kdtree_map:             # used with correspondence: kdtree
   k: 5                  # neighbours per plane fit [-] (3 .. 32)
   max_neighbor_distance: 1  # neighbours (and the query's nearest point) within this [m] (> 0)
   max_plane_thickness: 0.1  # sqrt(l0) limit of the neighbours' plane [m] (> 0)
-  max_flatness: 0.2     # sqrt(l0 / l1) limit [-] (> 0)
+  max_flatness: 0.15    # sqrt(l0 / l1) limit [-] (> 0)
   min_planarity: 0      # (l1 - l0) / l2 must reach this [-] (0 .. 1)
   chunk_size: 8         # edge of the cubes that own one KD-tree each [m] (> 0, >= max_neighbor_distance)
   leaf_size: 16         # nanoflann leaf size [-] (>= 1)

@@ -547,11 +547,11 @@ TEST_CASE("hard input: long corridor is flagged degenerate and x stays at predic
                                             {Vec3d::UnitX()}, false, 1);
 }
 
-// Library finding (see docs/robustness.md): x stays at the prediction since the whole update is
-// remapped, but roll/pitch reach 0.100-0.109 deg in 3 of 14 frames (bound 0.1 deg).
-TEST_CASE("hard input: long corridor is flagged degenerate and x stays at prediction (kdtree) "
-          "[BUG]",
-          "[odometry][hard][!mayfail]") {
+// x stays at the prediction since the whole update is remapped; roll/pitch reach 0.056 deg
+// (0.109 deg, over the bound, with the k-NN planes' old flatness limit of 0.2: corner
+// neighbourhoods passed as tilted planes).
+TEST_CASE("hard input: long corridor is flagged degenerate and x stays at prediction (kdtree)",
+          "[odometry][hard]") {
   degenerate_run<correspondence::KdTreePlaneMap>(corridor_world(), Vec3d(0.2, 0.01, 0.0), 0.0,
                                                  {Vec3d::UnitX()}, false, 1);
 }

@@ -72,8 +72,13 @@ struct KdTreePlaneMapConfig {
   /// sets whose l1 is noise-sized) and (l1 - l0) / l2 >= min_planarity. With k = 5 the latter
   /// does not separate blobs from planes (measured: floor and ball have the same distribution,
   /// median ~0.35), so it defaults to 0 and flatness does the work; quality reports it anyway.
+  /// max_flatness 0.15 (it was 0.2): a corner neighbourhood (floor and wall points) that passes
+  /// at 0.2 answers with a tilted plane. Simulated HDL-64 drive, 400 frames: KITTI t_err 0.0083
+  /// -> 0.0054 %, ATE 4.0 -> 3.4 mm; corridor roll/pitch 0.109 -> 0.066 deg. 0.1 (the
+  /// SurfelMap's) is better still on the simulation (0.0047 %) but moves the real6 steps 3.7 cm
+  /// away from the SurfelMap's (docs/benchmarks.md).
   double max_plane_thickness = 0.1;
-  double max_flatness = 0.2;
+  double max_flatness = 0.15;
   double min_planarity = 0.0;
   /// Weak planes: a neighbourhood that fails the tests above but has planarity >=
   /// weak_min_planarity is still used, with quality planarity * min(1, max_plane_thickness^2 /
