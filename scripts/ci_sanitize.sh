@@ -8,11 +8,13 @@
 #   FASTLO_ASAN_BUILD_DIR=build/x scripts/ci_sanitize.sh    another build directory
 #   FASTLO_ASAN_CXX=g++ scripts/ci_sanitize.sh     GCC instead (slow: see below)
 #   FASTLO_JOBS=4 scripts/ci_sanitize.sh            build and test parallelism (default: nproc)
+#   FASTLO_ASAN_PROGRAMS=off scripts/ci_sanitize.sh  leave out the example programs and the five
+#                                                   tests that drive them (programs_*,
+#                                                   eval_program, sim_simulate_cli): ~6 min less
 #
-# Every test target is built and run except the five that drive the example programs
-# (programs_*, eval_program, sim_simulate_cli): those need the examples, which this build leaves
-# out; the code they exercise that meets untrusted input (the YAML config loader, the readers)
-# is fuzzed under ASan by scripts/fuzz.sh, and the library code under them is tested here.
+# Every test target is built and run, and so are the example programs the program tests drive
+# (built with the same sanitizers, so a report in a program fails its test: the programs exit
+# non-zero under halt_on_error).
 #
 # Why clang: GCC 12 with -fsanitize and -g needs ~460 s for our heaviest test translation unit
 # (variable tracking blows up in the policy-combination tests); clang 14 needs ~70 s at -O1 -g1.
@@ -39,13 +41,17 @@ extra=""
 # GCC 12 reports its own AVX-512 intrinsics (avx512fintrin.h, `__Y = __Y`) as uninitialised when
 # -fsanitize meets -march=native (GCC bug 105593); -Werror would make that fatal.
 [ "$cxx" = g++ ] && extra="-Wno-uninitialized"
+programs="${FASTLO_ASAN_PROGRAMS:-on}"
+examples=ON
+[ "$programs" = off ] && examples=OFF
 cmake --preset asan -G Ninja -B "$build" -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
   -DCMAKE_CXX_STANDARD=20 -DCMAKE_CXX_EXTENSIONS=OFF \
-  -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES=OFF \
+  -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES="$examples" \
   -DFASTLO_BUILD_BENCHMARKS=OFF -DFASTLO_BUILD_FUZZERS=OFF \
   "-DCMAKE_CXX_FLAGS=${san_flags} ${extra}" "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \
   >/dev/null
-program_tests="programs_custom programs_kitti programs_mid360 eval_program sim_simulate_cli"
+program_tests=""
+[ "$programs" = off ] && program_tests="programs_custom programs_kitti programs_mid360 eval_program sim_simulate_cli"
 targets=()
 for f in tests/unit/*.cpp tests/integration/*.cpp; do
   stem=$(basename "$f" .cpp)
@@ -58,9 +64,13 @@ built=$(date +%s)
 
 export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
-exclude="^($(echo $program_tests | sed 's/ /|/g')):|^test_($(echo $program_tests | sed 's/ /|/g'))_NOT_BUILT"
+exclude=()
+if [ -n "$program_tests" ]; then
+  alt=$(echo $program_tests | sed 's/ /|/g')
+  exclude=(-E "^($alt):|^test_($alt)_NOT_BUILT")
+fi
 status=0
-ctest --test-dir "$build" -j "$jobs" --output-on-failure --timeout "$test_timeout" -E "$exclude" || status=$?
+ctest --test-dir "$build" -j "$jobs" --output-on-failure --timeout "$test_timeout" "${exclude[@]}" || status=$?
 end=$(date +%s)
 
 echo "ci_sanitize.sh: ${#targets[@]} test programs with $cxx -std=c++20; build $((built - start)) s," \
