@@ -59,7 +59,13 @@ for f in tests/unit/*.cpp tests/integration/*.cpp; do
   targets+=("test_$stem")
 done
 # Ninja builds several targets in parallel (CMake's Makefiles run the goals one after another).
-cmake --build "$build" -j "$jobs" --target "${targets[@]}"
+# With the programs: everything (the tests and every example; not every program test depends
+# on the program it runs, and a missing program would only skip its tests).
+if [ "$programs" = off ]; then
+  cmake --build "$build" -j "$jobs" --target "${targets[@]}"
+else
+  cmake --build "$build" -j "$jobs"
+fi
 built=$(date +%s)
 
 export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1"
