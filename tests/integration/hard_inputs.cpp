@@ -547,7 +547,7 @@ TEST_CASE("hard input: long corridor is flagged degenerate and x stays at predic
                                             {Vec3d::UnitX()}, false, 1);
 }
 
-// x stays at the prediction since the whole update is remapped; roll/pitch reach 0.056 deg
+// x stays at the prediction since the whole update is remapped; roll/pitch reach 0.066 deg
 // (0.109 deg, over the bound, with the k-NN planes' old flatness limit of 0.2: corner
 // neighbourhoods passed as tilted planes).
 TEST_CASE("hard input: long corridor is flagged degenerate and x stays at prediction (kdtree)",
