@@ -426,10 +426,19 @@ TEST_CASE("fastlo_kitti: Ctrl-C stops after the current frame and writes the pos
     std::snprintf(src, sizeof src, "%06d.bin", i % 6);
     fs::create_symlink(real / src, velo / name);
   }
-  const auto r = run_program("timeout",
-                             "--preserve-status -s INT 0.3 " + quote(bin) + " " +
-                                 quote(dir / "seq") + " -q -o poses.txt",
-                             dir);
+  // A SIGINT that lands before the program has installed its handler (a sanitizer build takes
+  // longer than 0.3 s to start) ends it by the default action, with no message and no file, as
+  // it should. So the delay grows until the signal meets the running frame loop; 3000 frames
+  // take far longer than the last delay even in the release build (~20 s).
+  fastlo_test::ProgramRun r;
+  for (const char* delay : {"0.3", "1", "3", "8"}) {
+    fs::remove(dir / "poses.txt");
+    r = run_program("timeout",
+                    "--preserve-status -s INT " + std::string(delay) + " " + quote(bin) + " " +
+                        quote(dir / "seq") + " -q -o poses.txt",
+                    dir);
+    if (r.err.find("fastlo_kitti: interrupted after ") != std::string::npos) break;
+  }
   INFO("stdout:\n" << r.out << "stderr:\n" << r.err);
   REQUIRE(r.exit_code == 130);
   CHECK_THAT(r.err, Catch::Contains("fastlo_kitti: interrupted after "));
