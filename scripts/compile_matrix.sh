@@ -48,8 +48,9 @@ export -f check_one
 
 # One job list over every combination, so that the units of one keep both cores busy while
 # another's single unit runs (the library unit goes first: it is the longest).
-jobs_file="$build/matrix_jobs.txt"
-: >"$jobs_file"
+first_jobs="$build/matrix_jobs_library.txt" other_jobs="$build/matrix_jobs_units.txt"
+: >"$first_jobs"
+: >"$other_jobs"
 summary=""
 for combo in $combos; do
   IFS=: read -r cxx std scope <<<"$combo"
@@ -64,18 +65,16 @@ for combo in $combos; do
   summary="$summary $cxx -std=$std: $n units ($scope);"
   # One shell command line per unit; each is parsed once, by eval (the flags carry quoted
   # definitions such as -DFASTLO_SOURCE_DIR=\"...\").
+  out="$other_jobs"
+  [ "$scope" = library ] && out="$first_jobs"
   while IFS=$'\t' read -r file flags; do
-    line="check_one $cxx $std '$file' $flags"
-    if [ "$scope" = library ]; then
-      { echo "$line"; cat "$jobs_file"; } >"$jobs_file.tmp" && mv "$jobs_file.tmp" "$jobs_file"
-    else
-      echo "$line" >>"$jobs_file"
-    fi
-  done <"$units_file"
+    echo "check_one $cxx $std '$file' $flags"
+  done <"$units_file" >>"$out"
 done
 status=0
 # shellcheck disable=SC2016
-tr '\n' '\0' <"$jobs_file" | xargs -0 -n 1 -P "$jobs" bash -c 'eval "$1"' _ || status=1
+cat "$first_jobs" "$other_jobs" | tr '\n' '\0' | xargs -0 -n 1 -P "$jobs" bash -c 'eval "$1"' _ ||
+  status=1
 echo "compile_matrix.sh:$summary $([ $status -eq 0 ] && echo ok || echo FAILED)"
 echo "compile_matrix.sh: total $(( $(date +%s) - start )) s"
 exit "$status"
