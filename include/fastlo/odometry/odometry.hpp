@@ -319,34 +319,41 @@ class Odometry {
     // load 1/2 anyway, and a 5-million-point scan of an ordinary scene (31k voxels) would
     // otherwise allocate 64 MB of slots for it.
     table_.reset(std::min<std::size_t>(scan.size() / 4 + 64, std::size_t{1} << 17));
+    // Two passes over blocks of kBlock input points (scratch memory independent of the scan
+    // size). Pass 1, streaming and free of branches: a voxel key per point (kNoKey when it is
+    // non-finite, outside the range crop or outside the key range), then the runs of
+    // consecutive points in one voxel. A spinning sensor's consecutive points mostly share a
+    // voxel (82 % of a KITTI scan's at 0.5 m), so pass 2 probes the table once a run, not once
+    // a point. Pass 2: the probe of run r + kAhead is prefetched, the probe of run r + kProbe
+    // made (creating its voxel: in run order, so voxels are numbered as a point-by-point pass
+    // numbers them) and its moments prefetched, and run r's points added to its voxel's
+    // moments, so a voxel receives its points in input order.
+    constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // packed keys use 63 bits
+    constexpr std::size_t kBlock = 8192, kAhead = 16, kProbe = kAhead / 2;
+    const std::size_t n = scan.size();
+    keys_.resize(kBlock + 1);
+    runs_.resize(kBlock + 1);
+    std::size_t invalid = 0;
     double t_min = std::numeric_limits<double>::infinity();
     double t_max = -std::numeric_limits<double>::infinity();
-    std::size_t invalid = 0;
-    for (const Point& p : scan) {
-      const float x = point::x(p), y = point::y(p), z = point::z(p);
-      const double r2 = double(x) * x + double(y) * y + double(z) * z;
-      // NaN fails both comparisons, Inf the upper one.
-      if (!(r2 >= rmin2 && r2 <= rmax2)) {
-        ++invalid;
-        continue;
-      }
-      std::uint64_t key;
-      if (!preprocess::VoxelDownsampler::key_of(x, y, z, inv, key)) {
-        ++invalid;
-        continue;
-      }
+    auto probe = [&](Run& run, const Point* pts) {  // pts: the block's points
       const auto [slot, inserted] =
-          table_.find_or_insert(key, static_cast<std::uint32_t>(frame_.size()));
+          table_.find_or_insert(run.key, static_cast<std::uint32_t>(frame_.size()));
+      run.slot = slot;
       if (!inserted) {
-        if (with_moments && moments_[slot].n < moment_cap) moments_[slot].add(Vec3f(x, y, z));
-        continue;
+        if constexpr (kMapTakesMoments) prefetch(moments_.data() + slot);
+        return;
       }
+      const Point& p = pts[run.begin];
+      const float x = point::x(p), y = point::y(p), z = point::z(p);
       frame_.emplace_back(x, y, z);
-      if (with_moments) {
+      if constexpr (kMapTakesMoments) {
         moments_.emplace_back();
         moments_.back().anchor = frame_.back();
         moments_.back().n = 1.0f;
       }
+      // The voxel's first point is its anchor: the run's other points are added to it.
+      ++run.begin;
       if (want_time) {
         double t;
         if (use_point_time()) {
@@ -358,6 +365,46 @@ class Odometry {
         times_.push_back(t);
         t_min = std::min(t_min, t);
         t_max = std::max(t_max, t);
+      }
+    };
+    for (std::size_t b0 = 0; b0 < n; b0 += kBlock) {
+      const std::size_t bn = std::min(kBlock, n - b0);
+      const Point* pts = scan.data() + b0;
+      for (std::size_t i = 0; i < bn; ++i) {
+        const float x = point::x(pts[i]), y = point::y(pts[i]), z = point::z(pts[i]);
+        const double r2 = double(x) * x + double(y) * y + double(z) * z;
+        const double sx = std::floor(x * inv), sy = std::floor(y * inv), sz = std::floor(z * inv);
+        // NaN fails every comparison, Inf the upper ones; & (not &&) keeps it branch-free.
+        // The key range is scaled_coord_in_range's.
+        constexpr double lo = kKeyMin, hi = static_cast<double>(kKeyMax) + 1.0;
+        const bool ok = (r2 >= rmin2) & (r2 <= rmax2) & (sx >= lo) & (sx < hi) & (sy >= lo) &
+                        (sy < hi) & (sz >= lo) & (sz < hi);
+        const std::uint64_t key = pack_key_unchecked(static_cast<std::int32_t>(ok ? sx : 0.0),
+                                                     static_cast<std::int32_t>(ok ? sy : 0.0),
+                                                     static_cast<std::int32_t>(ok ? sz : 0.0));
+        keys_[i] = ok ? key : kNoKey;
+        invalid += ok ? 0 : 1;
+      }
+      keys_[bn] = kNoKey;  // sentinel: every run ends before it
+      std::size_t nruns = 0;
+      std::uint64_t last_key = kNoKey;
+      for (std::size_t i = 0; i < bn; ++i) {
+        const std::uint64_t key = keys_[i];
+        runs_[nruns] = Run{key, i, 0};
+        nruns += (key != kNoKey) & (key != last_key);
+        last_key = key;
+      }
+      for (std::size_t r = 0; r < kAhead && r < nruns; ++r) table_.prefetch(runs_[r].key);
+      for (std::size_t r = 0; r < kProbe && r < nruns; ++r) probe(runs_[r], pts);
+      for (std::size_t r = 0; r < nruns; ++r) {
+        if (r + kAhead < nruns) table_.prefetch(runs_[r + kAhead].key);
+        if (r + kProbe < nruns) probe(runs_[r + kProbe], pts);
+        if constexpr (with_moments) {
+          const Run& run = runs_[r];
+          VoxelMoments& m = moments_[run.slot];
+          for (std::size_t i = run.begin; keys_[i] == run.key && m.n < moment_cap; ++i)
+            m.add(Vec3f(point::x(pts[i]), point::y(pts[i]), point::z(pts[i])));
+        }
       }
     }
     out.invalid_points = invalid;
@@ -393,7 +440,23 @@ class Odometry {
   double rms_ = 0.0;              // running mean of recent inlier RMS residuals
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
+  // A run of consecutive input points in one frame voxel (preprocess).
+  struct Run {
+    std::uint64_t key;
+    std::size_t begin;   // the block's first point not yet added to the voxel's moments
+    std::uint32_t slot;  // the voxel's index in frame_ (moments_), once probed
+  };
+  static void prefetch(const void* p) {
+#if defined(__GNUC__) || defined(__clang__)
+    __builtin_prefetch(p);
+#else
+    (void)p;
+#endif
+  }
+
   detail::VoxelIndexTable table_;
+  std::vector<Run> runs_;
+  std::vector<std::uint64_t> keys_;
   preprocess::VoxelDownsampler source_ds_;
   Cloud frame_, source_, world_;
   std::vector<double> times_;
