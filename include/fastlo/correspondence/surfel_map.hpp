@@ -16,12 +16,17 @@
 /// the cell across that face, and returns the planar surfel with the smallest residual: no
 /// search, at most four probes, no allocation.
 ///
+/// The level-0 table is our own (detail::VoxelHashMap) so that a keyframe insert can prefetch
+/// the voxels of the blocks a few places ahead: each is otherwise a cache miss, and tsl::robin_map
+/// (still used for the cells and tiles) has no prefetch (docs/benchmarks.md).
+///
 /// Pruning: level-1 cells are grouped into coarse tiles; on insert, tiles whose nearest point is
 /// beyond `max_range` of the sensor are dropped whole. The cost is proportional to the number of
 /// tiles plus the cells removed, independent of the map size.
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <tsl/robin_map.h>
 
@@ -90,7 +95,7 @@ struct SurfelMapConfig {
 
 namespace detail::surfel {
 // Storage of SurfelMap, at namespace scope: nested types with default member initialisers
-// cannot be used by the enclosing class's own members (the robin_maps) before the class is
+// cannot be used by the enclosing class's own members (the hash maps) before the class is
 // complete, which GCC rejects in C++20.
 struct Surfel {
   Eigen::Vector3f normal = Eigen::Vector3f::UnitZ();
@@ -154,7 +159,20 @@ class SurfelMap {
   /// cost of one insertion per voxel. The odometry uses this when the map offers it.
   void insert_moments(const std::vector<VoxelMoments>& blocks, const Vec3d& sensor_origin) {
     dirty_.clear();
-    for (const VoxelMoments& b : blocks) {
+    // Each block probes its level-0 voxel, a cache miss in a large map: the voxel of the block
+    // kAhead places on is prefetched, and the one kAhead / 2 on is looked up (read only) to
+    // prefetch its cell's statistics. Blocks are still added one by one, in order.
+    constexpr std::size_t kAhead = 8;
+    const std::size_t nb = blocks.size();
+    block_keys_.resize(nb);
+    for (std::size_t i = 0; i < nb; ++i) block_keys_[i] = voxel_key_of(blocks[i].anchor);
+    for (std::size_t i = 0; i < nb; ++i) {
+      if (i + kAhead < nb) voxels_.prefetch(block_keys_[i + kAhead]);
+      if (i + kAhead / 2 < nb) {
+        if (const Voxel* v = voxels_.find(block_keys_[i + kAhead / 2]))
+          prefetch(stats_.data() + v->stats);
+      }
+      const VoxelMoments& b = blocks[i];
       if (!(b.n > 0.0f)) continue;
       add_block(b.anchor.cast<double>(), b.n, b.sum.cast<double>(), b.outer().cast<double>());
     }
@@ -239,7 +257,7 @@ class SurfelMap {
   Cloud points() const {
     Cloud out;
     out.reserve(voxels_.size());
-    for (const auto& kv : voxels_) out.push_back(kv.second.mean);
+    voxels_.for_each([&](std::uint64_t, const Voxel& v) { out.push_back(v.mean); });
     return out;
   }
 
@@ -260,11 +278,30 @@ class SurfelMap {
   using Cell = detail::surfel::Cell;
   using CellStats = detail::surfel::CellStats;
   using Voxel = detail::surfel::Voxel;
+  using VoxelTable = fastlo::detail::VoxelHashMap<Voxel>;
 
   std::uint64_t cell_key(const Vec3d& q) const {
     return pack_key_unchecked(static_cast<std::int32_t>(std::floor(q.x() * inv_cell_)),
                               static_cast<std::int32_t>(std::floor(q.y() * inv_cell_)),
                               static_cast<std::int32_t>(std::floor(q.z() * inv_cell_)));
+  }
+
+  /// Packed level-0 key of p, or kEmpty (no voxel) outside the key range; as count_into_voxel.
+  std::uint64_t voxel_key_of(const Vec3f& pf) const {
+    const Vec3d p = pf.cast<double>();
+    const double sx = std::floor(p.x() * inv_v0_), sy = std::floor(p.y() * inv_v0_),
+                 sz = std::floor(p.z() * inv_v0_);
+    if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
+      return VoxelTable::kEmpty;
+    return pack_key_unchecked(static_cast<std::int32_t>(sx), static_cast<std::int32_t>(sy),
+                              static_cast<std::int32_t>(sz));
+  }
+  static void prefetch(const void* p) {
+#if defined(__GNUC__) || defined(__clang__)
+    __builtin_prefetch(p);
+#else
+    (void)p;
+#endif
   }
 
   /// One point: the same statistics as add_block(p, 1, 0, 0), without the 3x3 moment shift.
@@ -316,9 +353,8 @@ class SurfelMap {
     const std::int32_t vx = static_cast<std::int32_t>(sx), vy = static_cast<std::int32_t>(sy),
                        vz = static_cast<std::int32_t>(sz);
     const std::uint64_t vkey = pack_key_unchecked(vx, vy, vz);
-    auto vit = voxels_.find(vkey);
-    if (vit != voxels_.end()) {
-      Voxel& v = vit.value();
+    if (Voxel* found = voxels_.find(vkey)) {
+      Voxel& v = *found;
       if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return kNoCell;
       const float nf = static_cast<float>(n);
       v.mean += (mean - v.mean) * (nf / (static_cast<float>(v.count) + nf));
@@ -328,11 +364,10 @@ class SurfelMap {
     const std::int32_t f = cfg_.cell_factor;
     const std::uint32_t si =
         cell_for(detail::floor_div(vx, f), detail::floor_div(vy, f), detail::floor_div(vz, f));
-    Voxel v;
+    Voxel& v = *voxels_.insert(vkey).first;
     v.mean = mean;
     v.count = static_cast<std::uint32_t>(n);
     v.stats = si;
-    voxels_.emplace(vkey, v);
     ++stats_[si].voxels;
     return si;
   }
@@ -498,11 +533,12 @@ class SurfelMap {
   Config cfg_;
   double inv_v0_ = 2.0, cell_size_ = 1.5, inv_cell_ = 1.0 / 1.5, inv_tile_ = 1.0 / 32.0;
   double margin_frac_ = 0.2;
-  tsl::robin_map<std::uint64_t, Voxel, detail::MixHash> voxels_;
+  VoxelTable voxels_;
   tsl::robin_map<std::uint64_t, Cell, detail::MixHash> cells_;
   std::vector<CellStats> stats_;
   std::vector<std::uint32_t> free_stats_;
   std::vector<std::uint32_t> dirty_;
+  std::vector<std::uint64_t> block_keys_;  // insert_moments scratch
   tsl::robin_map<std::uint64_t, std::vector<std::uint64_t>, detail::MixHash> tiles_;
 };
 
