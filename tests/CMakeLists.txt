@@ -40,7 +40,9 @@ function(fastlo_add_test_dir dir)
     if(_rank GREATER -1)
       math(EXPR _cost "100 - 10 * ${_rank}")  # the list's first starts first
     endif()
-    catch_discover_tests(${tgt} TEST_PREFIX "${stem}: "
+    # -w NoTests: a ctest entry whose name no longer selects its test case fails instead of
+    # passing with nothing run (a ';' in a test name used to split it into two such entries).
+    catch_discover_tests(${tgt} TEST_PREFIX "${stem}: " EXTRA_ARGS -w NoTests
       PROPERTIES SKIP_REGULAR_EXPRESSION "SKIPPED:" COST ${_cost})
   endforeach()
 endfunction()

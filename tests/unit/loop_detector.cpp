@@ -165,7 +165,7 @@ TEMPLATE_TEST_CASE("loop detector: position gating with a drift-aware radius", "
   CHECK(true_found(a.query_last()));
 }
 
-TEST_CASE("loop detector: KD-tree and linear search agree; copies are independent", "[loop]") {
+TEST_CASE("loop detector: KD-tree and linear search agree, copies are independent", "[loop]") {
   const Drive& d = drive();
   typename LoopDetector<ScanContext>::Config tree_cfg;
   tree_cfg.rebuild_every = 5;

@@ -49,7 +49,7 @@ TEST_CASE("Eigen vectors are points", "[point]") {
   CHECK(point::make<Eigen::Vector3f>(1, 2, 3) == Eigen::Vector3f(1, 2, 3));
 }
 
-TEST_CASE("a user struct adapted by one specialisation; optional fields detected", "[point]") {
+TEST_CASE("a user struct adapted by one specialisation, optional fields detected", "[point]") {
   STATIC_REQUIRE(point::is_point_v<user::Lidar>);
   STATIC_REQUIRE_FALSE(point::has_intensity_v<user::Lidar>);
   STATIC_REQUIRE(point::has_time_v<user::Lidar>);

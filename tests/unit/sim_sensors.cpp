@@ -105,7 +105,7 @@ TEST_CASE("sim: spinning sweep starts behind the sensor and turns clockwise (KIS
   CHECK(tmax > 0.0999);
 }
 
-TEST_CASE("sim: zero-noise points lie exactly on known planes; noisy ones at sigma", "[sim]") {
+TEST_CASE("sim: zero-noise points lie exactly on known planes, noisy ones at sigma", "[sim]") {
   // Flat ground z = 0 and a wall x = 8 facing the sensor at (0, 0, 1.73).
   WorldConfig wc = WorldConfig::ground_only(130.0);
   wc.extra_boxes.push_back(Box{Vec3d(8.0, -3.0, -1.0), Vec3d(9.0, 3.0, 6.0), 0.5f});

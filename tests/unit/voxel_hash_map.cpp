@@ -78,7 +78,7 @@ TEST_CASE("VoxelHashMap: insert, find, erase agree with std::unordered_map", "[d
   }
 }
 
-TEST_CASE("VoxelHashMap: ~0 is never a key; clear and reserve", "[detail]") {
+TEST_CASE("VoxelHashMap: the empty marker is never a key, clear and reserve", "[detail]") {
   Map m;
   CHECK(m.find(Map::kEmpty) == nullptr);  // also on an empty table
   CHECK_FALSE(m.erase(Map::kEmpty));
