@@ -26,6 +26,7 @@
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/prefetch.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <tsl/robin_map.h>
@@ -170,7 +171,7 @@ class SurfelMap {
       if (i + kAhead < nb) voxels_.prefetch(block_keys_[i + kAhead]);
       if (i + kAhead / 2 < nb) {
         if (const Voxel* v = voxels_.find(block_keys_[i + kAhead / 2]))
-          prefetch(stats_.data() + v->stats);
+          fastlo::detail::prefetch(stats_.data() + v->stats);
       }
       const VoxelMoments& b = blocks[i];
       if (!(b.n > 0.0f)) continue;
@@ -295,13 +296,6 @@ class SurfelMap {
       return VoxelTable::kEmpty;
     return pack_key_unchecked(static_cast<std::int32_t>(sx), static_cast<std::int32_t>(sy),
                               static_cast<std::int32_t>(sz));
-  }
-  static void prefetch(const void* p) {
-#if defined(__GNUC__) || defined(__clang__)
-    __builtin_prefetch(p);
-#else
-    (void)p;
-#endif
   }
 
   /// One point: the same statistics as add_block(p, 1, 0, 0), without the 3x3 moment shift.

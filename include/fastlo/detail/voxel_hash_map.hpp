@@ -13,6 +13,7 @@
 /// by find / insert stay valid until the next insert (which may grow the table) or erase.
 #include <fastlo/core/assert.hpp>
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/prefetch.hpp>
 
 #include <cstdint>
 #include <utility>
@@ -97,11 +98,7 @@ class VoxelHashMap {
 
   /// Start loading key's home slot into the cache.
   void prefetch(std::uint64_t key) const {
-#if defined(__GNUC__) || defined(__clang__)
-    if (!slots_.empty()) __builtin_prefetch(slots_.data() + home(key));
-#else
-    (void)key;
-#endif
+    if (!slots_.empty()) detail::prefetch(slots_.data() + home(key));
   }
 
   /// f(key, value) for every entry, in slot order.

@@ -6,6 +6,7 @@
 /// value, stamp) is 16 bytes, so a probe costs one cache line; prefetch() lets a caller that
 /// knows its next keys start those misses early.
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/prefetch.hpp>
 
 #include <algorithm>
 #include <cstdint>
@@ -37,11 +38,7 @@ class VoxelIndexTable {
   /// Prefetch the slot where a probe for key starts: a caller that knows its next keys early
   /// hides the cache miss of find_or_insert.
   void prefetch(std::uint64_t key) const {
-#if defined(__GNUC__) || defined(__clang__)
-    __builtin_prefetch(slots_.data() + (static_cast<std::size_t>(mix64(key)) & mask_));
-#else
-    (void)key;
-#endif
+    detail::prefetch(slots_.data() + (static_cast<std::size_t>(mix64(key)) & mask_));
   }
 
   /// Index stored for key, inserting `value` when the key is new. Returns {index, inserted}.

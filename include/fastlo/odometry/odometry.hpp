@@ -18,6 +18,7 @@
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/correspondence/concept.hpp>
 #include <fastlo/correspondence/surfel_map.hpp>
+#include <fastlo/detail/prefetch.hpp>
 #include <fastlo/detail/voxel_index_table.hpp>
 #include <fastlo/kernel/concept.hpp>
 #include <fastlo/kernel/huber.hpp>
@@ -341,7 +342,7 @@ class Odometry {
           table_.find_or_insert(run.key, static_cast<std::uint32_t>(frame_.size()));
       run.slot = slot;
       if (!inserted) {
-        if constexpr (kMapTakesMoments) prefetch(moments_.data() + slot);
+        if constexpr (kMapTakesMoments) detail::prefetch(moments_.data() + slot);
         return;
       }
       const Point& p = pts[run.begin];
@@ -446,13 +447,6 @@ class Odometry {
     std::size_t begin;   // the block's first point not yet added to the voxel's moments
     std::uint32_t slot;  // the voxel's index in frame_ (moments_), once probed
   };
-  static void prefetch(const void* p) {
-#if defined(__GNUC__) || defined(__clang__)
-    __builtin_prefetch(p);
-#else
-    (void)p;
-#endif
-  }
 
   detail::VoxelIndexTable table_;
   std::vector<Run> runs_;
