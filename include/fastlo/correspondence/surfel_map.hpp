@@ -166,7 +166,8 @@ class SurfelMap {
     constexpr std::size_t kAhead = 8;
     const std::size_t nb = blocks.size();
     block_keys_.resize(nb);
-    for (std::size_t i = 0; i < nb; ++i) block_keys_[i] = voxel_key_of(blocks[i].anchor);
+    for (std::size_t i = 0; i < nb; ++i)
+      block_keys_[i] = voxel_key_of(blocks[i].anchor.cast<double>());
     for (std::size_t i = 0; i < nb; ++i) {
       if (i + kAhead < nb) voxels_.prefetch(block_keys_[i + kAhead]);
       if (i + kAhead / 2 < nb) {
@@ -175,7 +176,8 @@ class SurfelMap {
       }
       const VoxelMoments& b = blocks[i];
       if (!(b.n > 0.0f)) continue;
-      add_block(b.anchor.cast<double>(), b.n, b.sum.cast<double>(), b.outer().cast<double>());
+      add_block(block_keys_[i], b.anchor.cast<double>(), b.n, b.sum.cast<double>(),
+                b.outer().cast<double>());
     }
     for (std::uint32_t ci : dirty_) refit(ci);
     prune(sensor_origin);
@@ -287,9 +289,8 @@ class SurfelMap {
                               static_cast<std::int32_t>(std::floor(q.z() * inv_cell_)));
   }
 
-  /// Packed level-0 key of p, or kEmpty (no voxel) outside the key range; as count_into_voxel.
-  std::uint64_t voxel_key_of(const Vec3f& pf) const {
-    const Vec3d p = pf.cast<double>();
+  /// Packed level-0 key of p, or kEmpty (no voxel) outside the key range.
+  std::uint64_t voxel_key_of(const Vec3d& p) const {
     const double sx = std::floor(p.x() * inv_v0_), sy = std::floor(p.y() * inv_v0_),
                  sz = std::floor(p.z() * inv_v0_);
     if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
@@ -300,7 +301,7 @@ class SurfelMap {
 
   /// One point: the same statistics as add_block(p, 1, 0, 0), without the 3x3 moment shift.
   void insert_point(const Vec3d& p) {
-    const std::uint32_t si = count_into_voxel(p, 1.0, p.cast<float>());
+    const std::uint32_t si = count_into_voxel(voxel_key_of(p), 1.0, p.cast<float>());
     if (si == kNoCell) return;
     CellStats& st = stats_[si];
     const Vec3d d = p - st.origin;
@@ -316,8 +317,10 @@ class SurfelMap {
   }
 
   /// Add n points with mean anchor + sum / n and second moments `outer` about the anchor.
-  void add_block(const Vec3d& anchor, double n, const Vec3d& sum, const Mat3d& outer) {
-    const std::uint32_t si = count_into_voxel(anchor, n, (anchor + sum / n).cast<float>());
+  /// vkey = voxel_key_of(anchor).
+  void add_block(std::uint64_t vkey, const Vec3d& anchor, double n, const Vec3d& sum,
+                 const Mat3d& outer) {
+    const std::uint32_t si = count_into_voxel(vkey, n, (anchor + sum / n).cast<float>());
     if (si == kNoCell) return;
     CellStats& st = stats_[si];
     const Vec3d d = anchor - st.origin;
@@ -336,17 +339,11 @@ class SurfelMap {
 
   static constexpr std::uint32_t kNoCell = std::numeric_limits<std::uint32_t>::max();
 
-  /// Counts n points of the given mean into the level-0 voxel of p (creating it and its cell
-  /// when new) and returns the cell's stats index; kNoCell when the voxel is full or p is out of
-  /// the key range (the points are then ignored).
-  std::uint32_t count_into_voxel(const Vec3d& p, double n, const Vec3f& mean) {
-    const double sx = std::floor(p.x() * inv_v0_), sy = std::floor(p.y() * inv_v0_),
-                 sz = std::floor(p.z() * inv_v0_);
-    if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
-      return kNoCell;
-    const std::int32_t vx = static_cast<std::int32_t>(sx), vy = static_cast<std::int32_t>(sy),
-                       vz = static_cast<std::int32_t>(sz);
-    const std::uint64_t vkey = pack_key_unchecked(vx, vy, vz);
+  /// Counts n points of the given mean into level-0 voxel vkey (voxel_key_of their position;
+  /// creating the voxel and its cell when new) and returns the cell's stats index; kNoCell when
+  /// the voxel is full or vkey is kEmpty, out of the key range (the points are then ignored).
+  std::uint32_t count_into_voxel(std::uint64_t vkey, double n, const Vec3f& mean) {
+    if (vkey == VoxelTable::kEmpty) return kNoCell;
     if (Voxel* found = voxels_.find(vkey)) {
       Voxel& v = *found;
       if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return kNoCell;
@@ -356,8 +353,9 @@ class SurfelMap {
       return v.stats;
     }
     const std::int32_t f = cfg_.cell_factor;
+    const VoxelKey k = unpack_key(vkey);
     const std::uint32_t si =
-        cell_for(detail::floor_div(vx, f), detail::floor_div(vy, f), detail::floor_div(vz, f));
+        cell_for(detail::floor_div(k.x, f), detail::floor_div(k.y, f), detail::floor_div(k.z, f));
     Voxel& v = *voxels_.insert(vkey).first;
     v.mean = mean;
     v.count = static_cast<std::uint32_t>(n);
