@@ -11,6 +11,8 @@
 #   FASTLO_ASAN_PROGRAMS=off scripts/ci_sanitize.sh  leave out the example programs and the five
 #                                                   tests that drive them (programs_*,
 #                                                   eval_program, sim_simulate_cli): ~6 min less
+#   FASTLO_ASAN_REPEATS=on scripts/ci_sanitize.sh   also run the five long drives that repeat
+#                                                   code another test already runs (see below)
 #
 # Every test target is built and run, and so are the example programs the program tests drive
 # (built with the same sanitizers, so a report in a program fails its test: the programs exit
@@ -70,11 +72,22 @@ built=$(date +%s)
 
 export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
-exclude=()
+# Long drives that run no code under the sanitizers that another test does not already run:
+# the determinism check (two identical runs of the loop drive that the loop-closure test runs),
+# and the Huber / Cauchy cases of the simulated-drive test (the same pipeline as its PKO cases
+# with another weight function; every kernel has its own unit tests here). Together ~240 s of
+# CPU under ASan; the release stage (scripts/test.sh) runs all of them.
+repeats='slam_loop:slam: two runs give identical optimised trajectories'
+repeats="$repeats|odometry_sim:simulated loop drive: drift under 0.5 % of distance - Combos - [0134]\$"
+alt=""
 if [ -n "$program_tests" ]; then
-  alt=$(echo $program_tests | sed 's/ /|/g')
-  exclude=(-E "^($alt):|^test_($alt)_NOT_BUILT")
+  alt="^($(echo $program_tests | sed 's/ /|/g')):|^test_($(echo $program_tests | sed 's/ /|/g'))_NOT_BUILT"
 fi
+if [ "${FASTLO_ASAN_REPEATS:-off}" != on ]; then
+  alt="${alt:+$alt|}^($repeats)"
+fi
+exclude=()
+[ -z "$alt" ] || exclude=(-E "$alt")
 status=0
 ctest --test-dir "$build" -j "$jobs" --output-on-failure --timeout "$test_timeout" "${exclude[@]}" || status=$?
 end=$(date +%s)

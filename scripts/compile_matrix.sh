@@ -4,21 +4,22 @@
 # builds and runs everything with g++ in C++17; scripts/ci_sanitize.sh builds and runs the tests
 # with clang++ in C++20), checked with the build's own flags (-Wall -Wextra -Wpedantic -Werror
 # and the rest, from compile_commands.json):
-#   clang++ -std=c++17  every test translation unit, and tests/compile/instantiate_all.cpp;
-#   g++ -std=c++20      tests/compile/instantiate_all.cpp: every public header with every map x
-#                       kernel x point type instantiated. The library is what users compile in
-#                       their own standard; the 35 test units would cost ~235 s here instead
-#                       of ~45 s, for test code that the other three pairs already check.
+#   clang++ -std=c++17  tests/compile/instantiate_all.cpp: every public header with every map x
+#   g++ -std=c++20      kernel x point type instantiated, under each pair. The library is what
+#                       users compile in their own standard; the test units are test code that
+#                       the two full builds already compile with both compilers, and checking
+#                       them here too cost ~90 s of CI's 30-minute budget (FASTLO_MATRIX below
+#                       still does it on request).
 # The check is -fsyntax-only: the front end in full (parsing, every template instantiation,
 # every front-end warning as an error) without code generation, which costs about half of a
 # g++ -O3 compile and a fifth with clang.
 #
 #   scripts/compile_matrix.sh                  both combinations
-#   FASTLO_MATRIX="g++:c++20:all" scripts/compile_matrix.sh    others (space-separated
+#   FASTLO_MATRIX="clang++:c++17:all g++:c++20:all" scripts/compile_matrix.sh    others (space-separated
 #                                              compiler:standard[:all|:library]; default: all)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-combos="${FASTLO_MATRIX:-g++:c++20:library clang++:c++17:all}"
+combos="${FASTLO_MATRIX:-g++:c++20:library clang++:c++17:library}"
 case "$combos" in *clang*) bash scripts/deps.sh clang ;; *) bash scripts/deps.sh ;; esac
 jobs="${FASTLO_JOBS:-$(nproc)}"
 build="${FASTLO_MATRIX_BUILD_DIR:-build/matrix}"

@@ -2,8 +2,8 @@
 # The whole test suite: installs missing Debian packages, configures, builds, runs ctest, then
 # checks every test translation unit under the other compiler/standard pairs.
 #   scripts/test.sh                      release build in build/release (g++, C++17), ctest,
-#                                        then scripts/compile_matrix.sh (clang++ C++17: the
-#                                        test units; g++ C++20: every header instantiated)
+#                                        then scripts/compile_matrix.sh (clang++ C++17 and
+#                                        g++ C++20: every header instantiated)
 #   FASTLO_MATRIX=off scripts/test.sh    skip the compile matrix
 #   FASTLO_PRESET=asan scripts/test.sh   the same under ASan + UBSan
 # The fourth pair, clang++ C++20, is the sanitizer build (scripts/ci_sanitize.sh, run by CI).
