@@ -94,8 +94,15 @@ TEST_CASE("VoxelHashMap: the empty marker is never a key, clear and reserve", "[
     REQUIRE(v != nullptr);
     CHECK(v->a == static_cast<std::uint32_t>(i));
   }
+  const std::size_t cap = m.capacity();
   m.clear();
   CHECK(m.empty());
+  CHECK(m.capacity() == cap);  // clear keeps the table
   CHECK(m.find(fastlo::pack_key_unchecked(1, -1, 2)) == nullptr);
   CHECK(m.insert(fastlo::pack_key_unchecked(1, -1, 2)).second);
+  CHECK(m.size() == 1);
+  for (int i = 0; i < 100; ++i) m.insert(fastlo::pack_key_unchecked(i, i, i));
+  CHECK(m.size() == 101);
+  CHECK(m.capacity() == cap);
+  for (int i = 0; i < 100; ++i) CHECK(m.find(fastlo::pack_key_unchecked(i, i, i)) != nullptr);
 }

@@ -269,6 +269,10 @@ class KdTreePlaneMap {
 
   const Config& config() const { return cfg_; }
 
+  /// Size the voxel set for `points` map points now, so that a growing map does not rehash it
+  /// in the middle of a frame (see SurfelMap::reserve). Odometry calls this at construction.
+  void reserve(std::size_t points) { voxels_.reserve(points); }
+
   /// Add a keyframe's points (world frame): prune beyond max_range of sensor_origin, keep the
   /// first point of every new voxel, re-index overflowing chunks, fit the affected planes.
   /// Non-finite points are skipped. Throws std::invalid_argument for a non-finite origin.

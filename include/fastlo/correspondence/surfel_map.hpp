@@ -148,6 +148,16 @@ class SurfelMap {
 
   const Config& config() const { return cfg_; }
 
+  /// Size the tables for `voxels` level-0 voxels (and a quarter as many cells) now, so that a
+  /// map growing to that size never rehashes in the middle of a frame. Growing a table means
+  /// first-touching fresh memory: doubling a 10^5-voxel table is 4-8 MB, 10-30 ms on this
+  /// project's 2-core VM (docs/benchmarks.md). Odometry calls this at construction.
+  void reserve(std::size_t voxels) {
+    voxels_.reserve(voxels);
+    cells_.reserve(voxels / 4 + 1);
+    stats_.reserve(voxels / 4 + 1);
+  }
+
   /// Add a keyframe's points (world frame), refit the touched surfels, prune far tiles.
   void insert(const Cloud& world_points, const Vec3d& sensor_origin) {
     dirty_.clear();

@@ -30,9 +30,10 @@ class VoxelHashMap {
   bool empty() const { return size_ == 0; }
   std::size_t capacity() const { return slots_.size(); }
 
+  /// Remove every key, keeping the capacity: a table that is cleared and refilled (the loop
+  /// verifier's maps, a reset odometry) does not grow and rehash from empty again.
   void clear() {
-    slots_.clear();
-    mask_ = 0;
+    for (Slot& s : slots_) s.key = kEmpty;
     size_ = 0;
   }
 

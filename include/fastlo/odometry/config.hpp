@@ -30,6 +30,12 @@ struct PipelineConfig {
   bool spinning = true;
   /// Sweep / frame period, seconds (when the caller gives no stamps).
   double frame_period = 0.1;
+  /// The map's tables are sized for this many voxels (map points) when the odometry is
+  /// constructed, for maps that offer reserve(): a map growing up to it never stalls a frame
+  /// with a rehash (simulated HDL-64 drive, 400 frames: five frames of 8-31 ms gone, peak RSS
+  /// 28 -> 22 MB; docs/benchmarks.md). KITTI's 100 m maps hold ~0.8-1.3e5 voxels; each voxel
+  /// reserved costs ~90 bytes (SurfelMap) or ~30 bytes (KdTreePlaneMap). 0 = grow on demand.
+  std::size_t reserve_map_voxels = std::size_t{1} << 17;
   /// A new keyframe (map update) after this much motion since the last one.
   double keyframe_distance = 0.5;
   double keyframe_angle_deg = 5.0;

@@ -112,6 +112,11 @@ class Odometry {
                               std::declval<const std::vector<VoxelMoments>&>(),
                               std::declval<const Vec3d&>()))>> : std::true_type {};
   static constexpr bool kMapTakesMoments = takes_moments<Map>::value;
+  template <class M, class = void>
+  struct has_reserve : std::false_type {};
+  template <class M>
+  struct has_reserve<M, std::void_t<decltype(std::declval<M&>().reserve(std::size_t{}))>>
+      : std::true_type {};
 
  public:
   using Config = OdometryConfig<Map>;
@@ -130,6 +135,9 @@ class Odometry {
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
       throw std::invalid_argument(
           "fastlo::Odometry: time_source = point, but the point type has no time field");
+    if constexpr (has_reserve<Map>::value) {
+      if (p.reserve_map_voxels > 0) map_.reserve(p.reserve_map_voxels);
+    }
   }
 
   /// Process one sweep. stamp (seconds) is optional: without it frames are frame_period apart.
