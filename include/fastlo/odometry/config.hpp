@@ -61,6 +61,11 @@ struct PipelineConfig {
   double retry_gate = 3.0;
   /// And from guesses shifted by +-this along the sensor's x and y axes (metres; 0 disables).
   double retry_offset = 1.5;
+  /// Each retry candidate above is scored after at most this many Gauss-Newton iterations;
+  /// only the best one then runs to convergence (>= 1). Simulated HDL-64 drive, 400 frames, six
+  /// retried: a retried frame's registration 13.5 -> 6.1 ms (SurfelMap), 65 -> 27 ms (KD-tree),
+  /// the same KITTI metric (docs/benchmarks.md).
+  int retry_iterations = 3;
   RegistrationConfig registration{};
 };
 

@@ -128,10 +128,10 @@ class Odometry {
       : cfg_(cfg), map_(cfg.map), kernel_(std::move(kernel)), icp_(cfg.pipeline.registration) {
     const PipelineConfig& p = cfg_.pipeline;
     if (!(p.voxel_size > 0.0) || !(p.source_voxel_size > 0.0) || !(p.max_range > p.min_range) ||
-        !(p.frame_period > 0.0))
+        !(p.frame_period > 0.0) || p.retry_iterations < 1)
       throw std::invalid_argument(
           "fastlo::Odometry: invalid PipelineConfig (voxel sizes and frame_period must be "
-          "positive, max_range > min_range)");
+          "positive, max_range > min_range, retry_iterations >= 1)");
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
       throw std::invalid_argument(
           "fastlo::Odometry: time_source = point, but the point type has no time field");
@@ -189,36 +189,58 @@ class Odometry {
           (pc.retry_rms_factor > 0.0 && rms_ > 0.0 &&
            out.registration.rms > pc.retry_rms_factor * std::max(rms_, pc.retry_rms_floor));
       const bool newly_degenerate = out.registration.degenerate && !last_degenerate_;
+      // Candidates are scored cheaply: each runs at most retry_iterations Gauss-Newton
+      // iterations, and only the one that explains the most points then runs to convergence
+      // (from where it got to) and competes with the first registration. Run each to
+      // convergence and a candidate in a wrong basin runs to the iteration cap: nine of them
+      // made a retried frame cost 14-22 ms, the whole p99 of the simulated drive.
+      retry_.clear();
       if (pc.retry_yaw_deg > 0.0 && collapsed) {
         for (int sgn : {1, -1, 2, -2}) {
           SE3d guess = prediction;
           guess.linear() = prediction.linear() *
                            Eigen::AngleAxisd(sgn * pc.retry_yaw_deg * M_PI / 180.0, Vec3d::UnitZ())
                                .toRotationMatrix();
-          RegistrationResult alt = icp_.align(source_, map_, kernel_, guess);
-          if (alt.ok() && alt.inliers > out.registration.inliers) out.registration = alt;
+          retry_.push_back({guess, RetryKind::kYaw});
         }
-        out.retried = true;
       }
       if (pc.retry_gate > pc.registration.max_correspondence_distance &&
-          (collapsed || newly_degenerate)) {
-        RegistrationConfig wide = pc.registration;
-        wide.max_correspondence_distance = pc.retry_gate;
-        RegistrationResult alt = PointToPlaneIcp<>(wide).align(source_, map_, kernel_, prediction);
-        if (better_constrained(alt, out.registration)) out.registration = alt;
-        out.retried = true;
-      }
+          (collapsed || newly_degenerate))
+        retry_.push_back({prediction, RetryKind::kWideGate});
       // A map whose lookup reaches only the neighbouring cells (SurfelMap) cannot see a surface
       // farther off than a cell, whatever the gate: also start from guesses shifted sideways
       // and along the heading.
       if (pc.retry_offset > 0.0 && (collapsed || newly_degenerate)) {
         const double d = pc.retry_offset;
-        for (const Vec3d& off : {Vec3d(d, 0, 0), Vec3d(-d, 0, 0), Vec3d(0, d, 0), Vec3d(0, -d, 0)}) {
-          const SE3d guess = prediction * Eigen::Translation3d(off);
-          RegistrationResult alt = icp_.align(source_, map_, kernel_, guess);
-          if (better_constrained(alt, out.registration)) out.registration = alt;
-        }
+        for (const Vec3d& off : {Vec3d(d, 0, 0), Vec3d(-d, 0, 0), Vec3d(0, d, 0), Vec3d(0, -d, 0)})
+          retry_.push_back({prediction * Eigen::Translation3d(off), RetryKind::kOffset});
+      }
+      if (!retry_.empty()) {
         out.retried = true;
+        RegistrationConfig quick = pc.registration;
+        quick.max_iterations = std::min(quick.max_iterations, pc.retry_iterations);
+        RegistrationConfig quick_wide = quick;
+        quick_wide.max_correspondence_distance = pc.retry_gate;
+        std::size_t best = retry_.size();
+        RegistrationResult scout;
+        for (std::size_t i = 0; i < retry_.size(); ++i) {
+          const Retry& c = retry_[i];
+          RegistrationResult r = PointToPlaneIcp<>(c.kind == RetryKind::kWideGate ? quick_wide : quick)
+                                     .align(source_, map_, kernel_, c.guess);
+          if (r.ok() && (best == retry_.size() || r.inliers > scout.inliers)) {
+            best = i;
+            scout = r;
+          }
+        }
+        if (best < retry_.size()) {
+          RegistrationResult alt = icp_.align(source_, map_, kernel_, scout.pose);
+          // A yaw retry wins by explaining more points; a shifted or wide one only when it is
+          // not degenerate itself.
+          const bool take = retry_[best].kind == RetryKind::kYaw
+                                ? alt.ok() && alt.inliers > out.registration.inliers
+                                : better_constrained(alt, out.registration);
+          if (take) out.registration = alt;
+        }
       }
       const RegistrationResult& r = out.registration;
       const SE3d dev = se3::inverse(prediction) * r.pose;
@@ -450,6 +472,13 @@ class Odometry {
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   // A run of consecutive input points in one frame voxel (preprocess).
+  enum class RetryKind { kYaw, kWideGate, kOffset };
+  struct Retry {
+    SE3d guess;
+    RetryKind kind;
+  };
+  std::vector<Retry> retry_;
+
   struct Run {
     std::uint64_t key;
     std::size_t begin;   // the block's first point not yet added to the voxel's moments
