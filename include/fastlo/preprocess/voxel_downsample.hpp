@@ -14,7 +14,9 @@
 #include <fastlo/point/traits.hpp>
 #include <fastlo/preprocess/range_filter.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <vector>
 
@@ -41,17 +43,40 @@ class VoxelDownsampler {
     out.clear();
     table_.reset(in.size() / 2 + 16);
     if (mode == VoxelMode::kCentroid) sums_.clear();
-    for (const P& p : in) {
-      if (!in_range(p, range)) continue;
-      std::uint64_t key;
-      if (!key_of(point::x(p), point::y(p), point::z(p), inv, key)) continue;
-      const auto [idx, inserted] = table_.find_or_insert(key, static_cast<std::uint32_t>(out.size()));
-      if (inserted) {
-        out.push_back(p);
-        if (mode == VoxelMode::kCentroid)
-          sums_.emplace_back(point::x(p), point::y(p), point::z(p), 1.0);
-      } else if (mode == VoxelMode::kCentroid) {
-        sums_[idx] += Eigen::Vector4d(point::x(p), point::y(p), point::z(p), 1.0);
+    // Per block of input points: first every key (no table access), then the probes in input
+    // order, each slot prefetched kAhead points early. A probe into a table the size of the
+    // input is otherwise a cache miss (the odometry's 1.5 m source pass over ~10^4 frame points:
+    // 0.23 -> 0.12 ms, docs/benchmarks.md). The output is the same, point for point.
+    constexpr std::size_t kBlock = 4096, kAhead = 8;
+    constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // packed keys use 63 bits
+    keys_.resize(kBlock);
+    const std::size_t n = in.size();
+    for (std::size_t b0 = 0; b0 < n; b0 += kBlock) {
+      const std::size_t bn = std::min(kBlock, n - b0);
+      const P* pts = in.data() + b0;
+      for (std::size_t i = 0; i < bn; ++i) {
+        std::uint64_t key = kNoKey;
+        if (!in_range(pts[i], range) ||
+            !key_of(point::x(pts[i]), point::y(pts[i]), point::z(pts[i]), inv, key))
+          key = kNoKey;
+        keys_[i] = key;
+      }
+      for (std::size_t i = 0; i < kAhead && i < bn; ++i)
+        if (keys_[i] != kNoKey) table_.prefetch(keys_[i]);
+      for (std::size_t i = 0; i < bn; ++i) {
+        if (i + kAhead < bn && keys_[i + kAhead] != kNoKey) table_.prefetch(keys_[i + kAhead]);
+        const std::uint64_t key = keys_[i];
+        if (key == kNoKey) continue;
+        const P& p = pts[i];
+        const auto [idx, inserted] =
+            table_.find_or_insert(key, static_cast<std::uint32_t>(out.size()));
+        if (inserted) {
+          out.push_back(p);
+          if (mode == VoxelMode::kCentroid)
+            sums_.emplace_back(point::x(p), point::y(p), point::z(p), 1.0);
+        } else if (mode == VoxelMode::kCentroid) {
+          sums_[idx] += Eigen::Vector4d(point::x(p), point::y(p), point::z(p), 1.0);
+        }
       }
     }
     if (mode == VoxelMode::kCentroid) {
@@ -89,6 +114,7 @@ class VoxelDownsampler {
 
   detail::VoxelIndexTable table_;
   std::vector<Eigen::Vector4d> sums_;
+  std::vector<std::uint64_t> keys_;  // one block's keys
 };
 
 /// One-shot convenience wrapper (allocates its own table).
