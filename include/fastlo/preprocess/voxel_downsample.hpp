@@ -45,8 +45,9 @@ class VoxelDownsampler {
     if (mode == VoxelMode::kCentroid) sums_.clear();
     // Per block of input points: first every key (no table access), then the probes in input
     // order, each slot prefetched kAhead points early. A probe into a table the size of the
-    // input is otherwise a cache miss (the odometry's 1.5 m source pass over ~10^4 frame points:
-    // 0.23 -> 0.12 ms, docs/benchmarks.md). The output is the same, point for point.
+    // input is otherwise a cache miss (the odometry's 1.5 m source pass over ~10^4 frame points,
+    // whose table the frame pass has evicted: 0.245 -> 0.16-0.19 ms, docs/benchmarks.md). The
+    // output is the same, point for point.
     constexpr std::size_t kBlock = 4096, kAhead = 8;
     constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // packed keys use 63 bits
     keys_.resize(kBlock);
