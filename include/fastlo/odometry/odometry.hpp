@@ -225,8 +225,8 @@ class Odometry {
         RegistrationResult scout;
         for (std::size_t i = 0; i < retry_.size(); ++i) {
           const Retry& c = retry_[i];
-          RegistrationResult r = PointToPlaneIcp<>(c.kind == RetryKind::kWideGate ? quick_wide : quick)
-                                     .align(source_, map_, kernel_, c.guess);
+          const RegistrationConfig& rc = c.kind == RetryKind::kWideGate ? quick_wide : quick;
+          RegistrationResult r = PointToPlaneIcp<>(rc).align(source_, map_, kernel_, c.guess);
           if (r.ok() && (best == retry_.size() || r.inliers > scout.inliers)) {
             best = i;
             scout = r;
@@ -471,7 +471,7 @@ class Odometry {
   double rms_ = 0.0;              // running mean of recent inlier RMS residuals
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
-  // A run of consecutive input points in one frame voxel (preprocess).
+  // The retry candidates of a collapsed registration (process).
   enum class RetryKind { kYaw, kWideGate, kOffset };
   struct Retry {
     SE3d guess;
@@ -479,6 +479,7 @@ class Odometry {
   };
   std::vector<Retry> retry_;
 
+  // A run of consecutive input points in one frame voxel (preprocess).
   struct Run {
     std::uint64_t key;
     std::size_t begin;   // the block's first point not yet added to the voxel's moments
