@@ -81,7 +81,8 @@ repeats='slam_loop:slam: two runs give identical optimised trajectories'
 repeats="$repeats|odometry_sim:simulated loop drive: drift under 0.5 % of distance - Combos - [0134]\$"
 alt=""
 if [ -n "$program_tests" ]; then
-  alt="^($(echo $program_tests | sed 's/ /|/g')):|^test_($(echo $program_tests | sed 's/ /|/g'))_NOT_BUILT"
+  names=$(echo $program_tests | sed 's/ /|/g')
+  alt="^($names):|^test_($names)_NOT_BUILT"
 fi
 if [ "${FASTLO_ASAN_REPEATS:-off}" != on ]; then
   alt="${alt:+$alt|}^($repeats)"

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The whole test suite: installs missing Debian packages, configures, builds, runs ctest, then
-# checks every test translation unit under the other compiler/standard pairs.
+# checks every public header under the other compiler/standard pairs.
 #   scripts/test.sh                      release build in build/release (g++, C++17), ctest,
 #                                        then scripts/compile_matrix.sh (clang++ C++17 and
 #                                        g++ C++20: every header instantiated)

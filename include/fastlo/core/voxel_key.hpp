@@ -18,6 +18,9 @@ namespace fastlo {
 inline constexpr std::int32_t kKeyBits = 21;
 inline constexpr std::int32_t kKeyMin = -(1 << (kKeyBits - 1));
 inline constexpr std::int32_t kKeyMax = (1 << (kKeyBits - 1)) - 1;
+/// Never a packed key (packed keys use 3 * kKeyBits = 63 bits): the voxel passes' and tables'
+/// marker for "no voxel" (an invalid point, an empty slot).
+inline constexpr std::uint64_t kNoVoxelKey = ~std::uint64_t{0};
 
 struct VoxelKey {
   std::int32_t x = 0, y = 0, z = 0;

@@ -24,7 +24,7 @@ namespace fastlo::detail {
 template <class Value>
 class VoxelHashMap {
  public:
-  static constexpr std::uint64_t kEmpty = ~std::uint64_t{0};
+  static constexpr std::uint64_t kEmpty = kNoVoxelKey;
 
   std::size_t size() const { return size_; }
   bool empty() const { return size_ == 0; }

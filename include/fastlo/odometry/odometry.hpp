@@ -351,7 +351,7 @@ class Odometry {
     // otherwise allocate 64 MB of slots for it.
     table_.reset(std::min<std::size_t>(scan.size() / 4 + 64, std::size_t{1} << 17));
     // Two passes over blocks of kBlock input points (scratch memory independent of the scan
-    // size). Pass 1, streaming and free of branches: a voxel key per point (kNoKey when it is
+    // size). Pass 1, streaming and free of branches: a voxel key per point (kNoVoxelKey when it is
     // non-finite, outside the range crop or outside the key range), then the runs of
     // consecutive points in one voxel. A spinning sensor's consecutive points mostly share a
     // voxel (82 % of a KITTI scan's at 0.5 m), so pass 2 probes the table once a run, not once
@@ -359,7 +359,6 @@ class Odometry {
     // made (creating its voxel: in run order, so voxels are numbered as a point-by-point pass
     // numbers them) and its moments prefetched, and run r's points added to its voxel's
     // moments, so a voxel receives its points in input order.
-    constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // packed keys use 63 bits
     constexpr std::size_t kBlock = 8192, kAhead = 16, kProbe = kAhead / 2;
     const std::size_t n = scan.size();
     keys_.resize(kBlock + 1);
@@ -413,16 +412,16 @@ class Odometry {
         const std::uint64_t key = pack_key_unchecked(static_cast<std::int32_t>(ok ? sx : 0.0),
                                                      static_cast<std::int32_t>(ok ? sy : 0.0),
                                                      static_cast<std::int32_t>(ok ? sz : 0.0));
-        keys_[i] = ok ? key : kNoKey;
+        keys_[i] = ok ? key : kNoVoxelKey;
         invalid += ok ? 0 : 1;
       }
-      keys_[bn] = kNoKey;  // sentinel: every run ends before it
+      keys_[bn] = kNoVoxelKey;  // sentinel: every run ends before it
       std::size_t nruns = 0;
-      std::uint64_t last_key = kNoKey;
+      std::uint64_t last_key = kNoVoxelKey;
       for (std::size_t i = 0; i < bn; ++i) {
         const std::uint64_t key = keys_[i];
         runs_[nruns] = Run{key, i, 0};
-        nruns += (key != kNoKey) & (key != last_key);
+        nruns += (key != kNoVoxelKey) & (key != last_key);
         last_key = key;
       }
       for (std::size_t r = 0; r < kAhead && r < nruns; ++r) table_.prefetch(runs_[r].key);

@@ -49,25 +49,24 @@ class VoxelDownsampler {
     // whose table the frame pass has evicted: 0.245 -> 0.16-0.19 ms, docs/benchmarks.md). The
     // output is the same, point for point.
     constexpr std::size_t kBlock = 4096, kAhead = 8;
-    constexpr std::uint64_t kNoKey = ~std::uint64_t{0};  // packed keys use 63 bits
     keys_.resize(kBlock);
     const std::size_t n = in.size();
     for (std::size_t b0 = 0; b0 < n; b0 += kBlock) {
       const std::size_t bn = std::min(kBlock, n - b0);
       const P* pts = in.data() + b0;
       for (std::size_t i = 0; i < bn; ++i) {
-        std::uint64_t key = kNoKey;
-        if (!in_range(pts[i], range) ||
-            !key_of(point::x(pts[i]), point::y(pts[i]), point::z(pts[i]), inv, key))
-          key = kNoKey;
-        keys_[i] = key;
+        std::uint64_t key;
+        const P& p = pts[i];
+        keys_[i] = in_range(p, range) && key_of(point::x(p), point::y(p), point::z(p), inv, key)
+                       ? key
+                       : kNoVoxelKey;
       }
       for (std::size_t i = 0; i < kAhead && i < bn; ++i)
-        if (keys_[i] != kNoKey) table_.prefetch(keys_[i]);
+        if (keys_[i] != kNoVoxelKey) table_.prefetch(keys_[i]);
       for (std::size_t i = 0; i < bn; ++i) {
-        if (i + kAhead < bn && keys_[i + kAhead] != kNoKey) table_.prefetch(keys_[i + kAhead]);
+        if (i + kAhead < bn && keys_[i + kAhead] != kNoVoxelKey) table_.prefetch(keys_[i + kAhead]);
         const std::uint64_t key = keys_[i];
-        if (key == kNoKey) continue;
+        if (key == kNoVoxelKey) continue;
         const P& p = pts[i];
         const auto [idx, inserted] =
             table_.find_or_insert(key, static_cast<std::uint32_t>(out.size()));
