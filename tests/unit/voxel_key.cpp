@@ -1,10 +1,16 @@
 // SPDX-License-Identifier: MIT
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/voxel_keys.hpp>
+#include <fastlo/point/types.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <cmath>
+#include <cstdint>
 #include <limits>
+#include <random>
 #include <unordered_set>
+#include <vector>
 
 using namespace fastlo;
 
@@ -46,4 +52,108 @@ TEST_CASE("hash spreads a street-like block of keys over low bits", "[voxel_key]
     for (int y = 0; y < 64; ++y)
       for (int z = 0; z < 4; ++z) buckets.insert(h({x, y, z}) & 4095u);
   CHECK(buckets.size() > 3500);  // 16384 keys into 4096 buckets: nearly all used
+}
+
+namespace {
+
+// The batch key's definition, from the checked primitives: finite, squared range in
+// [rmin2, rmax2], every floor(c * inv) in the key range, then pack_key.
+template <class P>
+std::uint64_t reference_key(const P& p, double inv, double rmin2, double rmax2) {
+  const double x = point::x(p), y = point::y(p), z = point::z(p);
+  const double r2 = x * x + y * y + z * z;
+  if (!(r2 >= rmin2 && r2 <= rmax2)) return kNoVoxelKey;
+  const double sx = std::floor(x * inv), sy = std::floor(y * inv), sz = std::floor(z * inv);
+  if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
+    return kNoVoxelKey;
+  return pack_key({static_cast<std::int32_t>(sx), static_cast<std::int32_t>(sy),
+                   static_cast<std::int32_t>(sz)});
+}
+
+// Coordinates that probe every branch of the key: ordinary, on and just off voxel faces,
+// signed zeros, the edges of the key range at 0.5 m voxels (+-524,288 m), beyond it, and
+// non-finite values.
+std::vector<float> hard_coordinates() {
+  const float inf = std::numeric_limits<float>::infinity();
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  std::vector<float> c = {0.0f, -0.0f, 0.5f, -0.5f, 1.0f, -1.0f, 0.25f, -0.25f, 1e-30f, -1e-30f,
+                          524287.5f, 524288.0f, -524288.0f, -524288.5f, 1e7f, -1e7f, inf, -inf,
+                          nan, std::numeric_limits<float>::denorm_min()};
+  for (float v : {0.5f, -0.5f, 3.0f, -3.0f, 100.0f, -100.0f}) {
+    c.push_back(std::nextafter(v, inf));
+    c.push_back(std::nextafter(v, -inf));
+  }
+  return c;
+}
+
+template <class P>
+void check_batch_keys(const std::vector<P>& pts, double inv, double rmin2, double rmax2) {
+  std::vector<std::uint64_t> scalar(pts.size()), batch(pts.size());
+  const std::size_t bad_scalar =
+      detail::voxel_keys_scalar(pts.data(), pts.size(), inv, rmin2, rmax2, scalar.data());
+  const std::size_t bad_batch =
+      detail::voxel_keys(pts.data(), pts.size(), inv, rmin2, rmax2, batch.data());
+  std::size_t bad_reference = 0, mismatches = 0;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    const std::uint64_t ref = reference_key(pts[i], inv, rmin2, rmax2);
+    bad_reference += ref == kNoVoxelKey ? 1 : 0;
+    if (scalar[i] != ref || batch[i] != ref) {
+      ++mismatches;
+      if (mismatches <= 5) {  // name the first few points that differ
+        INFO("point " << i << " (" << point::x(pts[i]) << ", " << point::y(pts[i]) << ", "
+                      << point::z(pts[i]) << "): reference " << ref << ", scalar " << scalar[i]
+                      << ", batch " << batch[i]);
+        CHECK(false);
+      }
+    }
+  }
+  CHECK(mismatches == 0);
+  CHECK(bad_scalar == bad_reference);
+  CHECK(bad_batch == bad_reference);
+}
+
+}  // namespace
+
+TEST_CASE("batch voxel keys: the vector path gives the reference keys bit for bit",
+          "[voxel_key]") {
+  if (!detail::kVoxelKeysSimd)
+    WARN("this build has no AVX2: detail::voxel_keys runs its scalar loop only");
+  const std::vector<float> hard = hard_coordinates();
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> street(-150.0f, 150.0f);
+  std::uniform_int_distribution<std::size_t> pick(0, hard.size() - 1);
+  std::uniform_int_distribution<int> kind(0, 3);
+  // 4,099 points (not a multiple of four: the scalar tail runs too), a quarter of their
+  // coordinates taken from the hard list.
+  std::vector<PointXYZI> pts(4099);
+  for (PointXYZI& p : pts) {
+    float* c[3] = {&p.x, &p.y, &p.z};
+    for (float* v : c) *v = kind(rng) == 0 ? hard[pick(rng)] : street(rng);
+    p.intensity = street(rng);
+  }
+  // Every hard coordinate on every axis at least once.
+  for (std::size_t i = 0; i < hard.size(); ++i) {
+    pts[3 * i] = PointXYZI{hard[i], 1.0f, 2.0f, 0.0f};
+    pts[3 * i + 1] = PointXYZI{-3.0f, hard[i], 0.5f, 0.0f};
+    pts[3 * i + 2] = PointXYZI{0.25f, 7.0f, hard[i], 0.0f};
+  }
+  // On the range limits exactly: r2 = 1 and r2 = 10000 are representable.
+  pts[100] = PointXYZI{1.0f, 0.0f, 0.0f, 0.0f};
+  pts[101] = PointXYZI{0.0f, -100.0f, 0.0f, 0.0f};
+  SECTION("0.5 m voxels, range crop [1, 100] m") { check_batch_keys(pts, 2.0, 1.0, 1e4); }
+  SECTION("0.5 m voxels, no crop") {
+    check_batch_keys(pts, 2.0, 0.0, std::numeric_limits<double>::infinity());
+  }
+  SECTION("1.5 m voxels, crop [0, 1e9] m (VoxelDownsampler's default)") {
+    check_batch_keys(pts, 1.0 / 1.5, 0.0, 1e18);
+  }
+  SECTION("a point type read through its traits (Eigen::Vector3d)") {
+    std::vector<Eigen::Vector3d> v;
+    for (const PointXYZI& p : pts) v.emplace_back(p.x, p.y, p.z);
+    check_batch_keys(v, 2.0, 1.0, 1e4);
+  }
+  SECTION("fewer than four points: the scalar tail alone") {
+    std::vector<PointXYZI> few(pts.begin(), pts.begin() + 3);
+    check_batch_keys(few, 2.0, 1.0, 1e4);
+  }
 }

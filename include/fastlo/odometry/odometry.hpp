@@ -20,6 +20,7 @@
 #include <fastlo/correspondence/surfel_map.hpp>
 #include <fastlo/detail/prefetch.hpp>
 #include <fastlo/detail/voxel_index_table.hpp>
+#include <fastlo/detail/voxel_keys.hpp>
 #include <fastlo/kernel/concept.hpp>
 #include <fastlo/kernel/huber.hpp>
 #include <fastlo/odometry/config.hpp>
@@ -351,14 +352,15 @@ class Odometry {
     // otherwise allocate 64 MB of slots for it.
     table_.reset(std::min<std::size_t>(scan.size() / 4 + 64, std::size_t{1} << 17));
     // Two passes over blocks of kBlock input points (scratch memory independent of the scan
-    // size). Pass 1, streaming and free of branches: a voxel key per point (kNoVoxelKey when it is
-    // non-finite, outside the range crop or outside the key range), then the runs of
-    // consecutive points in one voxel. A spinning sensor's consecutive points mostly share a
-    // voxel (82 % of a KITTI scan's at 0.5 m), so pass 2 probes the table once a run, not once
-    // a point. Pass 2: the probe of run r + kAhead is prefetched, the probe of run r + kProbe
-    // made (creating its voxel: in run order, so voxels are numbered as a point-by-point pass
-    // numbers them) and its moments prefetched, and run r's points added to its voxel's
-    // moments, so a voxel receives its points in input order.
+    // size). Pass 1, streaming and free of branches: a voxel key per point (detail::voxel_keys,
+    // four at a time with AVX2; kNoVoxelKey when it is non-finite, outside the range crop or
+    // outside the key range), then the runs of consecutive points in one voxel. A spinning
+    // sensor's consecutive points mostly share a voxel (82 % of a KITTI scan's at 0.5 m), so
+    // pass 2 probes the table once a run, not once a point. Pass 2: the probe of run r + kAhead
+    // is prefetched, the probe of run r + kProbe made (creating its voxel: in run order, so
+    // voxels are numbered as a point-by-point pass numbers them) and its moments prefetched,
+    // and run r's points added to its voxel's moments, so a voxel receives its points in input
+    // order.
     constexpr std::size_t kBlock = 8192, kAhead = 16, kProbe = kAhead / 2;
     const std::size_t n = scan.size();
     keys_.resize(kBlock + 1);
@@ -400,21 +402,7 @@ class Odometry {
     for (std::size_t b0 = 0; b0 < n; b0 += kBlock) {
       const std::size_t bn = std::min(kBlock, n - b0);
       const Point* pts = scan.data() + b0;
-      for (std::size_t i = 0; i < bn; ++i) {
-        const float x = point::x(pts[i]), y = point::y(pts[i]), z = point::z(pts[i]);
-        const double r2 = double(x) * x + double(y) * y + double(z) * z;
-        const double sx = std::floor(x * inv), sy = std::floor(y * inv), sz = std::floor(z * inv);
-        // NaN fails every comparison, Inf the upper ones; & (not &&) keeps it branch-free.
-        // The key range is scaled_coord_in_range's.
-        constexpr double lo = kKeyMin, hi = static_cast<double>(kKeyMax) + 1.0;
-        const bool ok = (r2 >= rmin2) & (r2 <= rmax2) & (sx >= lo) & (sx < hi) & (sy >= lo) &
-                        (sy < hi) & (sz >= lo) & (sz < hi);
-        const std::uint64_t key = pack_key_unchecked(static_cast<std::int32_t>(ok ? sx : 0.0),
-                                                     static_cast<std::int32_t>(ok ? sy : 0.0),
-                                                     static_cast<std::int32_t>(ok ? sz : 0.0));
-        keys_[i] = ok ? key : kNoVoxelKey;
-        invalid += ok ? 0 : 1;
-      }
+      invalid += detail::voxel_keys(pts, bn, inv, rmin2, rmax2, keys_.data());
       keys_[bn] = kNoVoxelKey;  // sentinel: every run ends before it
       std::size_t nruns = 0;
       std::uint64_t last_key = kNoVoxelKey;

@@ -11,6 +11,7 @@
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/detail/voxel_index_table.hpp>
+#include <fastlo/detail/voxel_keys.hpp>
 #include <fastlo/point/traits.hpp>
 #include <fastlo/preprocess/range_filter.hpp>
 
@@ -54,13 +55,8 @@ class VoxelDownsampler {
     for (std::size_t b0 = 0; b0 < n; b0 += kBlock) {
       const std::size_t bn = std::min(kBlock, n - b0);
       const P* pts = in.data() + b0;
-      for (std::size_t i = 0; i < bn; ++i) {
-        std::uint64_t key;
-        const P& p = pts[i];
-        keys_[i] = in_range(p, range) && key_of(point::x(p), point::y(p), point::z(p), inv, key)
-                       ? key
-                       : kNoVoxelKey;
-      }
+      detail::voxel_keys(pts, bn, inv, range.min_range * range.min_range,
+                         range.max_range * range.max_range, keys_.data());
       for (std::size_t i = 0; i < kAhead && i < bn; ++i)
         if (keys_[i] != kNoVoxelKey) table_.prefetch(keys_[i]);
       for (std::size_t i = 0; i < bn; ++i) {

@@ -1,0 +1,111 @@
+// SPDX-License-Identifier: MIT
+#pragma once
+/// Voxel keys of a run of points with the range crop, the first step of every voxel pass (the
+/// odometry's frame pass over each raw point, VoxelDownsampler). keys[i] is the packed key
+/// (core/voxel_key.hpp) of point i at voxel edge 1 / inv, or kNoVoxelKey when the point is not
+/// finite, its squared range lies outside [rmin2, rmax2] or its key outside the packing range.
+///
+/// With AVX2 (e.g. -march=native on any x86-64 of the last ten years) four points go through at
+/// once: 0.45 -> 0.21 ms for a 124k-point KITTI scan on the project's VM (docs/benchmarks.md).
+/// The keys are those of voxel_keys_scalar, bit for bit: the same double arithmetic, floor
+/// included (the compiler does not vectorise std::floor without -fno-trapping-math, so the
+/// scalar loop stays scalar). Points are read through the point traits, so any point type
+/// takes the fast path.
+#include <fastlo/core/voxel_key.hpp>
+#include <fastlo/point/traits.hpp>
+
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+
+#if defined(__AVX2__) && !defined(FASTLO_NO_SIMD)
+#include <immintrin.h>
+#define FASTLO_VOXEL_KEYS_AVX2 1
+#endif
+
+namespace fastlo::detail {
+
+/// True when voxel_keys() has a vector path in this build.
+#ifdef FASTLO_VOXEL_KEYS_AVX2
+inline constexpr bool kVoxelKeysSimd = true;
+#else
+inline constexpr bool kVoxelKeysSimd = false;
+#endif
+
+/// The reference loop, one point at a time. Returns the number of kNoVoxelKey written.
+template <class P>
+std::size_t voxel_keys_scalar(const P* pts, std::size_t n, double inv, double rmin2, double rmax2,
+                              std::uint64_t* keys) {
+  std::size_t invalid = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const double x = point::x(pts[i]), y = point::y(pts[i]), z = point::z(pts[i]);
+    const double r2 = x * x + y * y + z * z;
+    const double sx = std::floor(x * inv), sy = std::floor(y * inv), sz = std::floor(z * inv);
+    // NaN fails every comparison, Inf the upper ones; & (not &&) keeps it free of branches.
+    // The key range is scaled_coord_in_range's.
+    constexpr double lo = kKeyMin, hi = static_cast<double>(kKeyMax) + 1.0;
+    const bool ok = (r2 >= rmin2) & (r2 <= rmax2) & (sx >= lo) & (sx < hi) & (sy >= lo) &
+                    (sy < hi) & (sz >= lo) & (sz < hi);
+    const std::uint64_t key = pack_key_unchecked(static_cast<std::int32_t>(ok ? sx : 0.0),
+                                                 static_cast<std::int32_t>(ok ? sy : 0.0),
+                                                 static_cast<std::int32_t>(ok ? sz : 0.0));
+    keys[i] = ok ? key : kNoVoxelKey;
+    invalid += ok ? 0 : 1;
+  }
+  return invalid;
+}
+
+/// voxel_keys_scalar's keys, four points at a time where the build has AVX2.
+template <class P>
+std::size_t voxel_keys(const P* pts, std::size_t n, double inv, double rmin2, double rmax2,
+                       std::uint64_t* keys) {
+  std::size_t i = 0, invalid = 0;
+#ifdef FASTLO_VOXEL_KEYS_AVX2
+  const __m256d vinv = _mm256_set1_pd(inv), vrmin2 = _mm256_set1_pd(rmin2),
+                vrmax2 = _mm256_set1_pd(rmax2);
+  const __m256d lo = _mm256_set1_pd(static_cast<double>(kKeyMin));
+  const __m256d hi = _mm256_set1_pd(static_cast<double>(kKeyMax) + 1.0);
+  const __m256i mask = _mm256_set1_epi64x((std::int64_t{1} << kKeyBits) - 1);
+  const __m256i ones = _mm256_set1_epi64x(-1);
+  // _CMP_*_OQ: false when either side is NaN, as the scalar comparisons.
+  auto in_key_range = [&](__m256d s) {
+    return _mm256_and_pd(_mm256_cmp_pd(s, lo, _CMP_GE_OQ), _mm256_cmp_pd(s, hi, _CMP_LT_OQ));
+  };
+  // ok lanes hold integers in the key range, the others 0 (ok is all ones or all zeros), so the
+  // truncation to int32 is exact and defined; its low kKeyBits are pack_key_unchecked's field.
+  auto field = [&](__m256d s, __m256d ok) {
+    return _mm256_and_si256(_mm256_cvtepi32_epi64(_mm256_cvttpd_epi32(_mm256_and_pd(ok, s))),
+                            mask);
+  };
+  for (; i + 4 <= n; i += 4) {
+    const P* q = pts + i;
+    const __m256d x = _mm256_cvtps_pd(
+        _mm_setr_ps(point::x(q[0]), point::x(q[1]), point::x(q[2]), point::x(q[3])));
+    const __m256d y = _mm256_cvtps_pd(
+        _mm_setr_ps(point::y(q[0]), point::y(q[1]), point::y(q[2]), point::y(q[3])));
+    const __m256d z = _mm256_cvtps_pd(
+        _mm_setr_ps(point::z(q[0]), point::z(q[1]), point::z(q[2]), point::z(q[3])));
+    const __m256d r2 =
+        _mm256_add_pd(_mm256_add_pd(_mm256_mul_pd(x, x), _mm256_mul_pd(y, y)), _mm256_mul_pd(z, z));
+    const __m256d sx = _mm256_floor_pd(_mm256_mul_pd(x, vinv));
+    const __m256d sy = _mm256_floor_pd(_mm256_mul_pd(y, vinv));
+    const __m256d sz = _mm256_floor_pd(_mm256_mul_pd(z, vinv));
+    __m256d ok = _mm256_and_pd(_mm256_cmp_pd(r2, vrmin2, _CMP_GE_OQ),
+                               _mm256_cmp_pd(r2, vrmax2, _CMP_LE_OQ));
+    ok = _mm256_and_pd(ok, _mm256_and_pd(in_key_range(sx), in_key_range(sy)));
+    ok = _mm256_and_pd(ok, in_key_range(sz));
+    const __m256i key = _mm256_or_si256(
+        _mm256_or_si256(_mm256_slli_epi64(field(sx, ok), 2 * kKeyBits),
+                        _mm256_slli_epi64(field(sy, ok), kKeyBits)),
+        field(sz, ok));
+    // kNoVoxelKey is all ones: or-ing the inverted mask sets the rejected lanes to it.
+    const __m256i out = _mm256_or_si256(key, _mm256_xor_si256(_mm256_castpd_si256(ok), ones));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(keys + i), out);
+    constexpr unsigned char kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+    invalid += 4u - kBits[_mm256_movemask_pd(ok)];
+  }
+#endif
+  return invalid + voxel_keys_scalar(pts + i, n - i, inv, rmin2, rmax2, keys + i);
+}
+
+}  // namespace fastlo::detail
