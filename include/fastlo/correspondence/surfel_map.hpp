@@ -16,9 +16,10 @@
 /// the cell across that face, and returns the planar surfel with the smallest residual: no
 /// search, at most four probes, no allocation.
 ///
-/// The level-0 table is our own (detail::VoxelHashMap) so that a keyframe insert can prefetch
-/// the voxels of the blocks a few places ahead: each is otherwise a cache miss, and tsl::robin_map
-/// (still used for the cells and tiles) has no prefetch (docs/benchmarks.md).
+/// The level-0 and level-1 tables are our own (detail::VoxelHashMap) so that a keyframe insert
+/// can prefetch the voxels of the blocks a few places ahead, and a refit the cells it is about
+/// to read: each is otherwise a cache miss, and tsl::robin_map (still used for the tiles) has no
+/// prefetch (docs/benchmarks.md).
 ///
 /// Pruning: level-1 cells are grouped into coarse tiles; on insert, tiles whose nearest point is
 /// beyond `max_range` of the sensor are dropped whole. The cost is proportional to the number of
@@ -162,7 +163,7 @@ class SurfelMap {
   void insert(const Cloud& world_points, const Vec3d& sensor_origin) {
     dirty_.clear();
     for (const Vec3f& pf : world_points) insert_point(pf.cast<double>());
-    for (std::uint32_t ci : dirty_) refit(ci);
+    refit_dirty();
     prune(sensor_origin);
   }
 
@@ -189,7 +190,7 @@ class SurfelMap {
       add_block(block_keys_[i], b.anchor.cast<double>(), b.n, b.sum.cast<double>(),
                 b.outer().cast<double>());
     }
-    for (std::uint32_t ci : dirty_) refit(ci);
+    refit_dirty();
     prune(sensor_origin);
   }
 
@@ -211,9 +212,9 @@ class SurfelMap {
     auto probe = [&](std::int32_t x, std::int32_t y, std::int32_t z, double limit) {
       if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
         return;
-      const auto it = cells_.find(pack_key_unchecked(x, y, z));
-      if (it == cells_.end()) return;
-      const Surfel& s = it->second.surfel;
+      const Cell* cell = cells_.find(pack_key_unchecked(x, y, z));
+      if (!cell) return;
+      const Surfel& s = cell->surfel;
       if (!s.planar && !s.weak) return;
       const double r = std::abs(s.normal.cast<double>().dot(q) + s.offset);
       if (r > limit) return;
@@ -254,7 +255,7 @@ class SurfelMap {
   std::size_t num_cells() const { return cells_.size(); }
   std::size_t num_planar() const {
     std::size_t n = 0;
-    for (const auto& kv : cells_) n += kv.second.surfel.planar ? 1 : 0;
+    cells_.for_each([&](std::uint64_t, const Cell& c) { n += c.surfel.planar ? 1 : 0; });
     return n;
   }
 
@@ -277,12 +278,12 @@ class SurfelMap {
   /// The surfel fit of the cell containing q (planar or not), for inspection and tests.
   bool surfel_at(const Vec3d& q, PlaneFit& fit, bool& planar) const {
     const auto key = cell_key(q);
-    const auto it = cells_.find(key);
-    if (it == cells_.end()) return false;
-    const CellStats& st = stats_[it->second.stats];
+    const Cell* cell = cells_.find(key);
+    if (!cell) return false;
+    const CellStats& st = stats_[cell->stats];
     fit = fit_plane_from_moments(st.n, st.sum, st.outer());
     fit.centroid += st.origin;
-    planar = it->second.surfel.planar;
+    planar = cell->surfel.planar;
     return true;
   }
 
@@ -385,8 +386,7 @@ class SurfelMap {
   /// Stats index of level-1 cell (cx, cy, cz), creating the cell (and its tile entry) if new.
   std::uint32_t cell_for(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
     const std::uint64_t ckey = pack_key_unchecked(cx, cy, cz);
-    auto it = cells_.find(ckey);
-    if (it != cells_.end()) return it->second.stats;
+    if (const Cell* cell = cells_.find(ckey)) return cell->stats;
     std::uint32_t si;
     if (!free_stats_.empty()) {
       si = free_stats_.back();
@@ -400,9 +400,7 @@ class SurfelMap {
     st.origin = Vec3d(cx, cy, cz) * cell_size_;
     st.key = ckey;
     st.live = true;
-    Cell c;
-    c.stats = si;
-    cells_.emplace(ckey, c);
+    cells_.insert(ckey).first->stats = si;
     const Vec3d centre = st.origin + Vec3d::Constant(0.5 * cell_size_);
     tiles_[tile_key(centre)].push_back(ckey);
     return si;
@@ -437,15 +435,47 @@ class SurfelMap {
     s.weak = true;
   }
 
-  void refit(std::uint32_t si) {
+  /// Refit every dirty cell. Two passes: each cell's own fit (its slot prefetched kAhead cells
+  /// early), then the cells that need the neighbourhood fallback, whose 26 neighbour slots are
+  /// prefetched two cells early: those lookups are cache misses in a large map, and were half
+  /// of the refit's time. A refit reads statistics and writes only its own surfel, so the
+  /// order changes nothing.
+  void refit_dirty() {
+    constexpr std::size_t kAhead = 8;
+    const std::size_t nd = dirty_.size();
+    fallback_.clear();
+    for (std::size_t i = 0; i < nd; ++i) {
+      if (i + kAhead < nd) cells_.prefetch(stats_[dirty_[i + kAhead]].key);
+      if (refit_own(dirty_[i])) fallback_.push_back(dirty_[i]);
+    }
+    const std::size_t nf = fallback_.size();
+    if (nf > 0) prefetch_neighbourhood(fallback_[0]);
+    if (nf > 1) prefetch_neighbourhood(fallback_[1]);
+    for (std::size_t j = 0; j < nf; ++j) {
+      if (j + 2 < nf) prefetch_neighbourhood(fallback_[j + 2]);
+      refit_neighbourhood(fallback_[j]);
+    }
+  }
+
+  void prefetch_neighbourhood(std::uint32_t si) const {
+    const VoxelKey c = unpack_key(stats_[si].key);
+    for (int dx = -1; dx <= 1; ++dx)
+      for (int dy = -1; dy <= 1; ++dy)
+        for (int dz = -1; dz <= 1; ++dz)
+          if (dx || dy || dz) cells_.prefetch(pack_key_unchecked(c.x + dx, c.y + dy, c.z + dz));
+  }
+
+  /// The cell's surfel from its own moments. True when it is left to the neighbourhood
+  /// fallback (refit_neighbourhood) to decide.
+  bool refit_own(std::uint32_t si) {
     CellStats& st = stats_[si];
     st.dirty = false;
-    auto it = cells_.find(st.key);
-    if (it == cells_.end()) return;
-    Surfel& s = it.value().surfel;
+    Cell* cell = cells_.find(st.key);
+    if (!cell) return false;
+    Surfel& s = cell->surfel;
     s.planar = false;
     s.weak = false;
-    if (st.n < 3.0) return;
+    if (st.n < 3.0) return false;
     const PlaneFit f = fit_plane_from_moments(st.n, st.sum, st.outer());
     const bool enough =
         st.n >= cfg_.min_points && st.voxels >= static_cast<std::uint32_t>(cfg_.min_voxels);
@@ -453,17 +483,22 @@ class SurfelMap {
     if (st.n >= cfg_.min_points) set_weak(s, f, st.origin);
     if (enough && passes(f)) {
       set_surfel(s, f, st.origin, 1.0);
-      return;
+      return false;
     }
     // Too few points, or they lie on a line (one scan ring crossing the cell): the plane is
     // not determined by this cell alone. Fit the 3x3x3 neighbourhood's moments instead, and
     // keep the result only if it is planar and passes through this cell's own points. A cell
     // that is thick or curved on its own is not rescued.
-    if (!cfg_.neighborhood_fallback) return;
+    if (!cfg_.neighborhood_fallback) return false;
     if (enough && f.valid && (f.thickness() > cfg_.max_thickness ||
                               f.eigenvalues[0] > cfg_.max_flatness * cfg_.max_flatness *
                                                      f.eigenvalues[1]))
-      return;
+      return false;
+    return true;
+  }
+
+  void refit_neighbourhood(std::uint32_t si) {
+    const CellStats& st = stats_[si];
     const VoxelKey c = unpack_key(st.key);
     double n = 0.0;
     Vec3d sum = Vec3d::Zero();
@@ -474,9 +509,9 @@ class SurfelMap {
         for (int dz = -1; dz <= 1; ++dz) {
           const CellStats* nb = &st;
           if (dx || dy || dz) {
-            const auto nit = cells_.find(pack_key_unchecked(c.x + dx, c.y + dy, c.z + dz));
-            if (nit == cells_.end()) continue;
-            nb = &stats_[nit->second.stats];
+            const Cell* ncell = cells_.find(pack_key_unchecked(c.x + dx, c.y + dy, c.z + dz));
+            if (!ncell) continue;
+            nb = &stats_[ncell->stats];
           }
           const Vec3d D = Vec3d(dx, dy, dz) * cell_size_;
           n += nb->n;
@@ -496,7 +531,7 @@ class SurfelMap {
     if (std::abs(g.normal.dot(own_mean - g.centroid)) > cfg_.max_thickness ||
         spread > cfg_.max_thickness * cfg_.max_thickness)
       return;
-    set_surfel(s, g, st.origin, 0.5);
+    set_surfel(cells_.find(st.key)->surfel, g, st.origin, 0.5);
   }
 
   void prune(const Vec3d& origin) {
@@ -517,16 +552,16 @@ class SurfelMap {
   }
 
   void erase_cell(std::uint64_t ckey) {
-    auto it = cells_.find(ckey);
-    if (it == cells_.end()) return;
-    const std::uint32_t si = it->second.stats;
+    const Cell* cell = cells_.find(ckey);
+    if (!cell) return;
+    const std::uint32_t si = cell->stats;
     const VoxelKey c = unpack_key(ckey);
     const std::int32_t f = cfg_.cell_factor;
     for (std::int32_t dx = 0; dx < f; ++dx)
       for (std::int32_t dy = 0; dy < f; ++dy)
         for (std::int32_t dz = 0; dz < f; ++dz)
           voxels_.erase(pack_key_unchecked(c.x * f + dx, c.y * f + dy, c.z * f + dz));
-    cells_.erase(it);
+    cells_.erase(ckey);
     stats_[si].live = false;
     stats_[si].dirty = false;
     free_stats_.push_back(si);
@@ -536,10 +571,11 @@ class SurfelMap {
   double inv_v0_ = 2.0, cell_size_ = 1.5, inv_cell_ = 1.0 / 1.5, inv_tile_ = 1.0 / 32.0;
   double margin_frac_ = 0.2;
   VoxelTable voxels_;
-  tsl::robin_map<std::uint64_t, Cell, detail::MixHash> cells_;
+  fastlo::detail::VoxelHashMap<Cell> cells_;
   std::vector<CellStats> stats_;
   std::vector<std::uint32_t> free_stats_;
   std::vector<std::uint32_t> dirty_;
+  std::vector<std::uint32_t> fallback_;  // refit_dirty scratch
   std::vector<std::uint64_t> block_keys_;  // insert_moments scratch
   tsl::robin_map<std::uint64_t, std::vector<std::uint64_t>, detail::MixHash> tiles_;
 };
