@@ -157,3 +157,29 @@ TEST_CASE("batch voxel keys: the vector path gives the reference keys bit for bi
     check_batch_keys(few, 2.0, 1.0, 1e4);
   }
 }
+
+TEST_CASE("run starts: the vector path finds every run of equal keys", "[voxel_key]") {
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<int> len(1, 9), pick(0, 4);
+  for (std::size_t n : {std::size_t{0}, std::size_t{1}, std::size_t{3}, std::size_t{4},
+                        std::size_t{5}, std::size_t{8}, std::size_t{13}, std::size_t{8192}}) {
+    // Runs of 1-9 equal keys; a fifth of the runs are "no voxel", and some runs repeat the
+    // key of the run before the "no voxel" run (a start after a gap).
+    std::vector<std::uint64_t> keys;
+    std::uint64_t key = 100;
+    while (keys.size() < n) {
+      const int kind = pick(rng);
+      const std::uint64_t k = kind == 0 ? kNoVoxelKey : kind == 1 ? key : ++key;
+      for (int j = len(rng); j > 0 && keys.size() < n; --j) keys.push_back(k);
+    }
+    std::vector<std::uint32_t> expected;
+    for (std::size_t i = 0; i < n; ++i)
+      if (keys[i] != kNoVoxelKey && (i == 0 || keys[i] != keys[i - 1]))
+        expected.push_back(static_cast<std::uint32_t>(i));
+    std::vector<std::uint32_t> starts(n + 3, 0xdeadbeefu);
+    const std::size_t m = detail::run_starts(keys.data(), n, starts.data());
+    starts.resize(m);
+    INFO("n = " << n);
+    CHECK(starts == expected);
+  }
+}

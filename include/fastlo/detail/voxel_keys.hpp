@@ -108,4 +108,47 @@ std::size_t voxel_keys(const P* pts, std::size_t n, double inv, double rmin2, do
   return invalid + voxel_keys_scalar(pts + i, n - i, inv, rmin2, rmax2, keys + i);
 }
 
+/// The indices of the run starts in keys[0, n): i where keys[i] is a key (not kNoVoxelKey) and
+/// differs from keys[i - 1] (i = 0 included). Writes them to starts, which must hold n + 3
+/// entries (the vector path stores four at a time), and returns how many.
+inline std::size_t run_starts(const std::uint64_t* keys, std::size_t n, std::uint32_t* starts) {
+  std::size_t m = 0, i = 0;
+  std::uint64_t prev = kNoVoxelKey;
+#ifdef FASTLO_VOXEL_KEYS_AVX2
+  if (n >= 4) {
+    // For each 4-bit mask of starts, the lane offsets of its set bits, packed to the front.
+    alignas(16) static constexpr std::uint32_t kPack[16][4] = {
+        {0, 0, 0, 0}, {0, 0, 0, 0}, {1, 0, 0, 0}, {0, 1, 0, 0}, {2, 0, 0, 0}, {0, 2, 0, 0},
+        {1, 2, 0, 0}, {0, 1, 2, 0}, {3, 0, 0, 0}, {0, 3, 0, 0}, {1, 3, 0, 0}, {0, 1, 3, 0},
+        {2, 3, 0, 0}, {0, 2, 3, 0}, {1, 2, 3, 0}, {0, 1, 2, 3}};
+    constexpr unsigned char kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
+    const __m256i none = _mm256_set1_epi64x(-1);
+    // Lanes 0-2 of the previous keys are keys[i - 1 .. i + 1]; at i = 0 keys[-1] is "none".
+    __m256i before = _mm256_set_epi64x(static_cast<std::int64_t>(keys[2]),
+                                       static_cast<std::int64_t>(keys[1]),
+                                       static_cast<std::int64_t>(keys[0]), -1);
+    for (; i + 4 <= n; i += 4) {
+      const __m256i cur = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(keys + i));
+      if (i > 0) before = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(keys + i - 1));
+      const __m256i same = _mm256_or_si256(_mm256_cmpeq_epi64(cur, before),
+                                           _mm256_cmpeq_epi64(cur, none));
+      const int mask = ~_mm256_movemask_pd(_mm256_castsi256_pd(same)) & 0xf;
+      const __m128i idx =
+          _mm_add_epi32(_mm_set1_epi32(static_cast<int>(i)),
+                        _mm_load_si128(reinterpret_cast<const __m128i*>(kPack[mask])));
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(starts + m), idx);
+      m += kBits[mask];
+    }
+    prev = keys[i - 1];
+  }
+#endif
+  for (; i < n; ++i) {
+    const std::uint64_t key = keys[i];
+    starts[m] = static_cast<std::uint32_t>(i);
+    m += (key != kNoVoxelKey) & (key != prev);
+    prev = key;
+  }
+  return m;
+}
+
 }  // namespace fastlo::detail

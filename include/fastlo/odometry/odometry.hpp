@@ -365,6 +365,7 @@ class Odometry {
     const std::size_t n = scan.size();
     keys_.resize(kBlock + 1);
     runs_.resize(kBlock + 1);
+    starts_.resize(kBlock + 3);
     std::size_t invalid = 0;
     double t_min = std::numeric_limits<double>::infinity();
     double t_max = -std::numeric_limits<double>::infinity();
@@ -404,14 +405,8 @@ class Odometry {
       const Point* pts = scan.data() + b0;
       invalid += detail::voxel_keys(pts, bn, inv, rmin2, rmax2, keys_.data());
       keys_[bn] = kNoVoxelKey;  // sentinel: every run ends before it
-      std::size_t nruns = 0;
-      std::uint64_t last_key = kNoVoxelKey;
-      for (std::size_t i = 0; i < bn; ++i) {
-        const std::uint64_t key = keys_[i];
-        runs_[nruns] = Run{key, i, 0};
-        nruns += (key != kNoVoxelKey) & (key != last_key);
-        last_key = key;
-      }
+      const std::size_t nruns = detail::run_starts(keys_.data(), bn, starts_.data());
+      for (std::size_t r = 0; r < nruns; ++r) runs_[r] = Run{keys_[starts_[r]], starts_[r], 0};
       for (std::size_t r = 0; r < kAhead && r < nruns; ++r) table_.prefetch(runs_[r].key);
       for (std::size_t r = 0; r < kProbe && r < nruns; ++r) probe(runs_[r], pts);
       for (std::size_t r = 0; r < nruns; ++r) {
@@ -476,6 +471,7 @@ class Odometry {
   detail::VoxelIndexTable table_;
   std::vector<Run> runs_;
   std::vector<std::uint64_t> keys_;
+  std::vector<std::uint32_t> starts_;
   preprocess::VoxelDownsampler source_ds_;
   Cloud frame_, source_, world_;
   std::vector<double> times_;
