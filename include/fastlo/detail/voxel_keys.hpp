@@ -4,13 +4,14 @@
 /// odometry's frame pass over each raw point, VoxelDownsampler). keys[i] is the packed key
 /// (core/voxel_key.hpp) of point i at voxel edge 1 / inv, or kNoVoxelKey when the point is not
 /// finite, its squared range lies outside [rmin2, rmax2] or its key outside the packing range.
+/// run_starts() then finds the runs of equal keys (the frame pass probes its table once a run).
 ///
 /// With AVX2 (e.g. -march=native on any x86-64 of the last ten years) four points go through at
 /// once: 0.45 -> 0.21 ms for a 124k-point KITTI scan on the project's VM (docs/benchmarks.md).
 /// The keys are those of voxel_keys_scalar, bit for bit: the same double arithmetic, floor
 /// included (the compiler does not vectorise std::floor without -fno-trapping-math, so the
 /// scalar loop stays scalar). Points are read through the point traits, so any point type
-/// takes the fast path.
+/// takes the fast path. Define FASTLO_NO_SIMD to compile the scalar loops only.
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/point/traits.hpp>
 
