@@ -29,6 +29,8 @@ namespace fastlo::detail {
 /// True when voxel_keys() has a vector path in this build.
 #ifdef FASTLO_VOXEL_KEYS_AVX2
 inline constexpr bool kVoxelKeysSimd = true;
+/// Set lanes of a 4-lane movemask.
+inline constexpr unsigned char kLaneCount[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
 #else
 inline constexpr bool kVoxelKeysSimd = false;
 #endif
@@ -102,8 +104,7 @@ std::size_t voxel_keys(const P* pts, std::size_t n, double inv, double rmin2, do
     // kNoVoxelKey is all ones: or-ing the inverted mask sets the rejected lanes to it.
     const __m256i out = _mm256_or_si256(key, _mm256_xor_si256(_mm256_castpd_si256(ok), ones));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(keys + i), out);
-    constexpr unsigned char kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
-    invalid += 4u - kBits[_mm256_movemask_pd(ok)];
+    invalid += 4u - kLaneCount[_mm256_movemask_pd(ok)];
   }
 #endif
   return invalid + voxel_keys_scalar(pts + i, n - i, inv, rmin2, rmax2, keys + i);
@@ -122,7 +123,6 @@ inline std::size_t run_starts(const std::uint64_t* keys, std::size_t n, std::uin
         {0, 0, 0, 0}, {0, 0, 0, 0}, {1, 0, 0, 0}, {0, 1, 0, 0}, {2, 0, 0, 0}, {0, 2, 0, 0},
         {1, 2, 0, 0}, {0, 1, 2, 0}, {3, 0, 0, 0}, {0, 3, 0, 0}, {1, 3, 0, 0}, {0, 1, 3, 0},
         {2, 3, 0, 0}, {0, 2, 3, 0}, {1, 2, 3, 0}, {0, 1, 2, 3}};
-    constexpr unsigned char kBits[16] = {0, 1, 1, 2, 1, 2, 2, 3, 1, 2, 2, 3, 2, 3, 3, 4};
     const __m256i none = _mm256_set1_epi64x(-1);
     // Lanes 0-2 of the previous keys are keys[i - 1 .. i + 1]; at i = 0 keys[-1] is "none".
     __m256i before = _mm256_set_epi64x(static_cast<std::int64_t>(keys[2]),
@@ -138,7 +138,7 @@ inline std::size_t run_starts(const std::uint64_t* keys, std::size_t n, std::uin
           _mm_add_epi32(_mm_set1_epi32(static_cast<int>(i)),
                         _mm_load_si128(reinterpret_cast<const __m128i*>(kPack[mask])));
       _mm_storeu_si128(reinterpret_cast<__m128i*>(starts + m), idx);
-      m += kBits[mask];
+      m += kLaneCount[mask];
     }
     prev = keys[i - 1];
   }

@@ -92,16 +92,6 @@ class VoxelDownsampler {
   /// Number of voxels the last call occupied.
   std::size_t voxels() const { return table_.size(); }
 
-  /// Packed key of (x, y, z) at 1 / inv voxels; false for non-finite or out-of-range input.
-  static bool key_of(double x, double y, double z, double inv, std::uint64_t& key) {
-    const double sx = std::floor(x * inv), sy = std::floor(y * inv), sz = std::floor(z * inv);
-    if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
-      return false;
-    key = pack_key_unchecked(static_cast<std::int32_t>(sx), static_cast<std::int32_t>(sy),
-                             static_cast<std::int32_t>(sz));
-    return true;
-  }
-
  private:
   static void check_size(double voxel_size) {
     if (!(voxel_size > 0.0) || !std::isfinite(voxel_size))
