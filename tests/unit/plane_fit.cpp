@@ -1,0 +1,178 @@
+// SPDX-License-Identifier: MIT
+// The closed-form 3x3 eigen solver behind fit_plane_from_moments, against a long-double
+// reference (Eigen's iterative solver on the same matrix) and against Eigen's own closed form
+// (computeDirect), which it replaced: no less accurate where it answers, and it declines the
+// matrices whose smallest eigenvector it cannot determine.
+#include <fastlo/core/plane.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <limits>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace {
+
+using fastlo::Mat3d;
+using fastlo::Vec3d;
+using Mat3l = Eigen::Matrix<long double, 3, 3>;
+
+bool solve(const Mat3d& a, Vec3d& values, Vec3d& v0) {
+  return fastlo::detail::symmetric_eigen3_smallest(a(0, 0), a(0, 1), a(0, 2), a(1, 1), a(1, 2),
+                                                   a(2, 2), values, v0);
+}
+
+/// R diag(l) R^T for a random rotation R.
+Mat3d rotated(const Vec3d& l, std::mt19937_64& rng) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  const Eigen::Quaterniond q(u(rng), u(rng), u(rng), u(rng));
+  const Mat3d r = q.normalized().toRotationMatrix();
+  const Mat3d a = r * l.asDiagonal() * r.transpose();
+  return 0.5 * (a + a.transpose());
+}
+
+struct Errors {
+  double values = 0.0;  // max |l - l_ref| / max |l_ref|
+  double normal = 0.0;  // max |v x v_ref| * (l1 - l0) / max |l_ref|: the angle, scaled by the gap
+  int declined = 0;
+};
+
+}  // namespace
+
+TEST_CASE("symmetric_eigen3_smallest against a long-double reference and computeDirect",
+          "[plane]") {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  struct Kind {
+    std::string name;
+    double value_tol;  // bound on Errors::values
+  };
+  // A disc (l1 == l2) is a double root: there the cubic's solution loses half the digits of
+  // l1 and l2 (computeDirect too; measured 8.6e-9 against 6.9e-9), but not of l0 or the normal.
+  const std::vector<Kind> kinds = {
+      {"plane", 1e-11}, {"strip", 1e-11}, {"disc", 1e-7}, {"general", 1e-11}};
+  for (std::size_t k = 0; k < kinds.size(); ++k) {
+    Errors mine, direct;
+    for (int i = 0; i < 4000; ++i) {
+      Vec3d l;
+      if (k == 0) l = Vec3d(std::pow(10.0, -8.0 * u(rng)), 0.01 + u(rng), 0.5 + u(rng));
+      if (k == 1) l = Vec3d(1e-7 * u(rng), 1e-4 * (1.0 + u(rng)), 1.0);
+      if (k == 2) l = Vec3d(1e-4 * u(rng), 1.0, 1.0);
+      if (k == 3) l = Vec3d(u(rng), u(rng), u(rng));
+      l *= std::pow(10.0, 4.0 * u(rng) - 2.0);  // 1e-2 .. 1e2
+      const Mat3d a = rotated(l, rng);
+      const Eigen::SelfAdjointEigenSolver<Mat3l> ref(a.cast<long double>());
+      const Vec3d lr = ref.eigenvalues().cast<double>();
+      const Vec3d vr = ref.eigenvectors().col(0).cast<double>().normalized();
+      const double scale = lr.cwiseAbs().maxCoeff();
+      const double gap = (lr[1] - lr[0]) / scale;
+
+      Vec3d lm, vm;
+      if (!solve(a, lm, vm)) {
+        ++mine.declined;
+        continue;
+      }
+      CHECK(std::abs(vm.norm() - 1.0) < 1e-14);
+      CHECK(lm[0] <= lm[1]);
+      CHECK(lm[1] <= lm[2]);
+      mine.values = std::max(mine.values, (lm - lr).cwiseAbs().maxCoeff() / scale);
+      mine.normal = std::max(mine.normal, vm.cross(vr).norm() * gap);
+
+      Eigen::SelfAdjointEigenSolver<Mat3d> d;
+      d.computeDirect(a);
+      direct.values = std::max(direct.values, (d.eigenvalues() - lr).cwiseAbs().maxCoeff() / scale);
+      direct.normal = std::max(
+          direct.normal, d.eigenvectors().col(0).normalized().cross(vr).norm() * gap);
+    }
+    INFO(kinds[k].name << ": eigenvalues " << mine.values << " (computeDirect " << direct.values
+                       << "), normal x gap " << mine.normal << " (computeDirect "
+                       << direct.normal << ")");
+    CHECK(mine.declined == 0);  // every smallest eigenvalue here is well separated
+    CHECK(mine.values < kinds[k].value_tol);
+    // Normal angle ~ 1e-16 |A| / (l1 - l0) for both methods. Measured worst of 4,000: within
+    // 1.3x of computeDirect's on planes, strips and discs, 5.6x (4.8e-14) on general matrices.
+    CHECK(mine.normal < 1e-12);
+    CHECK(mine.normal < 10.0 * direct.normal + 1e-15);
+  }
+}
+
+TEST_CASE("symmetric_eigen3_smallest on exact and undetermined matrices", "[plane]") {
+  Vec3d l, v;
+  SECTION("distinct diagonal: exact values, the axis of the smallest") {
+    Mat3d a = Vec3d(3.0, 1.0, 2.0).asDiagonal();
+    REQUIRE(solve(a, l, v));
+    CHECK(l.isApprox(Vec3d(1.0, 2.0, 3.0), 1e-15));
+    CHECK(std::abs(std::abs(v.y()) - 1.0) < 1e-15);
+  }
+  SECTION("a double smallest eigenvalue (a line's covariance) is declined") {
+    CHECK_FALSE(solve(Vec3d(1.0, 1.0, 2.0).asDiagonal().toDenseMatrix(), l, v));
+    std::mt19937_64 rng(3);
+    CHECK_FALSE(solve(rotated(Vec3d(0.0, 0.0, 1.0), rng), l, v));
+  }
+  SECTION("zero, isotropic and non-finite matrices are declined") {
+    CHECK_FALSE(solve(Mat3d::Zero(), l, v));
+    CHECK_FALSE(solve(Mat3d::Identity() * 2.0, l, v));
+    Mat3d a = Vec3d(3.0, 1.0, 2.0).asDiagonal();
+    a(0, 1) = a(1, 0) = std::numeric_limits<double>::quiet_NaN();
+    CHECK_FALSE(solve(a, l, v));
+    a(0, 1) = a(1, 0) = std::numeric_limits<double>::infinity();
+    CHECK_FALSE(solve(a, l, v));
+  }
+}
+
+TEST_CASE("fit_plane_from_moments: planes, lines and single points", "[plane]") {
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0.0, 1.0);
+  auto moments = [](const std::vector<Vec3d>& pts, double& n, Vec3d& sum, Mat3d& outer) {
+    n = static_cast<double>(pts.size());
+    sum.setZero();
+    outer.setZero();
+    for (const Vec3d& p : pts) {
+      sum += p;
+      outer += p * p.transpose();
+    }
+  };
+  double n;
+  Vec3d sum;
+  Mat3d outer;
+  SECTION("a noisy tilted plane") {
+    const Vec3d normal = Vec3d(0.3, -0.2, 0.93).normalized();
+    const Vec3d e1 = normal.unitOrthogonal(), e2 = normal.cross(e1);
+    std::vector<Vec3d> pts;
+    for (int i = 0; i < 200; ++i)
+      pts.push_back(Vec3d(0.2, 0.4, -0.1) + 0.5 * g(rng) * e1 + 0.3 * g(rng) * e2 +
+                    0.01 * g(rng) * normal);
+    moments(pts, n, sum, outer);
+    const fastlo::PlaneFit f = fastlo::fit_plane_from_moments(n, sum, outer);
+    REQUIRE(f.valid);
+    // The same covariance through Eigen's iterative solver.
+    const Vec3d c = sum / n;
+    const Mat3d cov = outer / n - c * c.transpose();
+    const Eigen::SelfAdjointEigenSolver<Mat3d> ref(cov);
+    CHECK(f.normal.cross(ref.eigenvectors().col(0)).norm() < 1e-12);
+    CHECK((f.eigenvalues - ref.eigenvalues()).cwiseAbs().maxCoeff() < 1e-14);
+    CHECK((f.centroid - c).norm() < 1e-15);
+    CHECK(f.normal.cross(normal).norm() < 0.01);  // the sampled plane, within the noise
+    CHECK(f.thickness() == Approx(0.01).epsilon(0.2));
+  }
+  SECTION("collinear points: Eigen's fallback gives a unit normal across the line") {
+    const Vec3d dir = Vec3d(1.0, 2.0, -0.5).normalized();
+    std::vector<Vec3d> pts;
+    for (int i = 0; i < 20; ++i) pts.push_back(Vec3d(5.0, -3.0, 1.0) + 0.1 * i * dir);
+    moments(pts, n, sum, outer);
+    const fastlo::PlaneFit f = fastlo::fit_plane_from_moments(n, sum, outer);
+    CHECK(f.valid);
+    CHECK(std::abs(f.normal.norm() - 1.0) < 1e-12);
+    CHECK(std::abs(f.normal.dot(dir)) < 1e-6);
+    CHECK(f.planarity() < 1e-6);
+  }
+  SECTION("one point repeated, or fewer than three: no plane") {
+    // Four copies of a point with exact binary coordinates: the covariance is exactly zero.
+    moments(std::vector<Vec3d>(4, Vec3d(0.5, 0.25, -1.0)), n, sum, outer);
+    CHECK_FALSE(fastlo::fit_plane_from_moments(n, sum, outer).valid);
+    moments({Vec3d(0.0, 0.0, 0.0), Vec3d(1.0, 0.0, 0.0)}, n, sum, outer);
+    CHECK_FALSE(fastlo::fit_plane_from_moments(n, sum, outer).valid);
+  }
+}
