@@ -7,7 +7,10 @@
 //    constant-velocity guess (correspondences re-found every iteration);
 //  - BM_Frame<Map>: one whole odometry frame (crop, downsample, register, map update) on a copy
 //    of the odometry state, the copy excluded from the timing.
-// Without the data the benchmarks report an error instead of a figure.
+// Without the data the benchmarks report an error instead of a figure. Also, without data:
+//  - BM_PlaneFit / BM_PlaneFitEigenDirect: fit_plane_from_moments (the maps' refit, once per
+//    touched surfel cell or k-NN neighbourhood) against the same fit through Eigen's
+//    SelfAdjointEigenSolver::computeDirect, which it replaced, on 4,096 synthetic patches.
 #include <fastlo/correspondence/kdtree_plane.hpp>
 #include <fastlo/correspondence/surfel_map.hpp>
 #include <fastlo/io/kitti.hpp>
@@ -17,10 +20,13 @@
 
 #include <benchmark/benchmark.h>
 
+#include <Eigen/Geometry>
+
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <memory>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -149,5 +155,59 @@ BENCHMARK_TEMPLATE(BM_Frame, correspondence::SurfelMap)->Unit(benchmark::kMillis
 BENCHMARK_TEMPLATE(BM_Frame, correspondence::KdTreePlaneMap)
     ->Unit(benchmark::kMillisecond)
     ->Iterations(30);
+
+/// Moments of 40-point patches: a random orientation, extents 0.5 / 0.3 m, 2 cm thick, about a
+/// corner 1 m away (a surfel cell's moments are relative to its corner).
+struct Patch {
+  Vec3d sum;
+  Mat3d outer;
+};
+const std::vector<Patch>& patches() {
+  static const std::vector<Patch> p = [] {
+    std::mt19937_64 rng(1);
+    std::normal_distribution<double> g(0.0, 1.0);
+    std::vector<Patch> out(4096);
+    for (Patch& q : out) {
+      const Mat3d r = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized().matrix();
+      q.sum.setZero();
+      q.outer.setZero();
+      for (int k = 0; k < 40; ++k) {
+        const Vec3d x = r * Vec3d(0.5 * g(rng), 0.3 * g(rng), 0.02 * g(rng)) + Vec3d::Ones();
+        q.sum += x;
+        q.outer += x * x.transpose();
+      }
+    }
+    return out;
+  }();
+  return p;
+}
+
+void BM_PlaneFit(benchmark::State& state) {
+  const std::vector<Patch>& p = patches();
+  for (auto _ : state)
+    for (const Patch& q : p) benchmark::DoNotOptimize(fit_plane_from_moments(40.0, q.sum, q.outer));
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * p.size()));
+}
+BENCHMARK(BM_PlaneFit)->Unit(benchmark::kMicrosecond);
+
+/// The fit as it was: covariance by division, Eigen's closed form with all three eigenvectors.
+void BM_PlaneFitEigenDirect(benchmark::State& state) {
+  const std::vector<Patch>& p = patches();
+  for (auto _ : state)
+    for (const Patch& q : p) {
+      PlaneFit f;
+      f.centroid = q.sum / 40.0;
+      Mat3d cov = q.outer / 40.0 - f.centroid * f.centroid.transpose();
+      cov = 0.5 * (cov + cov.transpose());
+      Eigen::SelfAdjointEigenSolver<Mat3d> es;
+      es.computeDirect(cov);
+      f.eigenvalues = es.eigenvalues().cwiseMax(0.0);
+      f.normal = es.eigenvectors().col(0).normalized();
+      f.valid = std::isfinite(f.normal.x()) && f.eigenvalues[2] > 0.0;
+      benchmark::DoNotOptimize(f);
+    }
+  state.SetItemsProcessed(static_cast<std::int64_t>(state.iterations() * p.size()));
+}
+BENCHMARK(BM_PlaneFitEigenDirect)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
