@@ -13,6 +13,7 @@
 #include <fastlo/io/kitti.hpp>
 
 #include <benchmark/benchmark.h>
+#include <tsl/robin_set.h>
 
 #include <cmath>
 #include <cstdint>

@@ -38,10 +38,10 @@
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <nanoflann.hpp>
 #include <tsl/robin_map.h>
-#include <tsl/robin_set.h>
 
 #include <algorithm>
 #include <cmath>
@@ -527,12 +527,26 @@ class KdTreePlaneMap {
 
   void append(const Cloud& pts, const Vec3d& origin) {
     const double r2 = cfg_.max_range * cfg_.max_range;
-    Chunk* last = nullptr;
-    VoxelKey last_key{};
-    for (const Vec3f& p : pts) {
+    // Every point's voxel key first (kEmpty: not inserted), so that the voxel set's slot of the
+    // point kAhead places on can be prefetched: each test is a cache miss in a large map.
+    constexpr std::size_t kAhead = 8;
+    const std::size_t n = pts.size();
+    keys_.resize(n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec3f& p = pts[i];
+      keys_[i] = VoxelSet::kEmpty;
       if (!p.allFinite() || (p.cast<double>() - origin).squaredNorm() > r2) continue;
       const VoxelKey vk = voxel_key(p, inv_voxel_);
-      if (!key_in_range(vk) || !voxels_.insert(pack_key(vk)).second) continue;
+      if (key_in_range(vk)) keys_[i] = pack_key(vk);
+    }
+    Chunk* last = nullptr;
+    VoxelKey last_key{};
+    for (std::size_t i = 0; i < n; ++i) {
+      if (i + kAhead < n && keys_[i + kAhead] != VoxelSet::kEmpty)
+        voxels_.prefetch(keys_[i + kAhead]);
+      if (keys_[i] == VoxelSet::kEmpty || !voxels_.insert(keys_[i]).second) continue;
+      const Vec3f& p = pts[i];
+      const VoxelKey vk = unpack_key(keys_[i]);
       const VoxelKey ck{detail::kdtree_plane::floor_div(vk.x, vpc_),
                         detail::kdtree_plane::floor_div(vk.y, vpc_),
                         detail::kdtree_plane::floor_div(vk.z, vpc_)};
@@ -626,8 +640,11 @@ class KdTreePlaneMap {
   std::size_t size_ = 0;
   std::vector<std::unique_ptr<Chunk>> chunks_;
   tsl::robin_map<std::uint64_t, std::uint32_t, detail::kdtree_plane::MixHash> chunk_index_;
-  /// Occupied voxels of the whole map (dedup on insert; erased with their point).
-  tsl::robin_set<std::uint64_t, detail::kdtree_plane::MixHash> voxels_;
+  /// Occupied voxels of the whole map (dedup on insert; erased with their point). Our table,
+  /// not tsl::robin_set, for its prefetch (append).
+  using VoxelSet = fastlo::detail::VoxelHashMap<std::uint8_t>;
+  VoxelSet voxels_;
+  std::vector<std::uint64_t> keys_;  // append scratch
   std::vector<std::pair<Chunk*, std::uint32_t>> work_, stale_;
   Cloud scratch_points_;
   std::vector<CachedPlane> scratch_planes_;
