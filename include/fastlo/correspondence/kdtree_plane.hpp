@@ -21,7 +21,7 @@
 ///   among the new point's own k neighbours, using the cached k-th neighbour distance) is
 ///   refitted. match() is then one bounded 1-NN search plus a table read. With
 ///   `cache_planes = false` match() runs the k-NN search and the 3x3 eigen solve
-///   (SelfAdjointEigenSolver::computeDirect) itself: exact for the query, ~3x slower.
+///   (fit_plane_from_moments) itself: exact for the query, ~3x slower.
 ///
 /// Neighbour searches cross chunk faces: the query's own chunk is searched first, then each
 /// adjacent chunk whose face (and tight bounding box) is nearer than the current k-th distance;
