@@ -382,6 +382,53 @@ TEST_CASE("kdtree_plane: same inserts in the same order give identical matches",
   CHECK(std::equal(pa.begin(), pa.end(), pb.begin()));
 }
 
+TEST_CASE("kdtree_plane: a match cache gives the answers of the uncached match",
+          "[kdtree_plane]") {
+  static_assert(fastlo::correspondence::has_match_cache_v<KdTreePlaneMap>);
+  KdTreePlaneMap::Config cfg;
+  cfg.max_range = 15.0;
+  KdTreePlaneMap map(cfg);
+  const Cloud pts = sample_planes(scene_planes(), 21);
+  for (int f = 0; f < 4; ++f) {
+    Cloud part(pts.begin() + static_cast<long>(pts.size() * f / 4),
+               pts.begin() + static_cast<long>(pts.size() * (f + 1) / 4));
+    map.insert(part, Vec3d(-3.0 + 2.0 * f, 0.0, 1.5));
+  }
+  // Source points queried as the solver does: once per iteration, each time moved a little
+  // (and now and then far, so that the cached neighbour is out of reach or beaten), each with
+  // its own cache.
+  Rng rng{9};
+  std::vector<Vec3f> q(2000);
+  for (Vec3f& p : q)
+    p = Vec3f(static_cast<float>(rng.uniform(-12, 12)), static_cast<float>(rng.uniform(-12, 12)),
+              static_cast<float>(rng.uniform(-0.5, 6)));
+  std::vector<KdTreePlaneMap::MatchCache> cache(q.size());
+  int hits = 0, kept = 0;
+  for (int it = 0; it < 6; ++it) {
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      const double step = (i % 7 == 0) ? 1.5 : 0.03;
+      q[i] += Vec3f(static_cast<float>(rng.uniform(-step, step)),
+                    static_cast<float>(rng.uniform(-step, step)),
+                    static_cast<float>(rng.uniform(-step, step)));
+      const auto before = cache[i];
+      PlaneMatch plain, cached;
+      const bool rp = map.match(q[i], plain);
+      const bool rc = map.match(q[i], cached, cache[i]);
+      REQUIRE(rp == rc);
+      if (!rp) continue;
+      ++hits;
+      kept += (before.chunk == cache[i].chunk && before.index == cache[i].index) ? 1 : 0;
+      REQUIRE(plain.normal == cached.normal);
+      REQUIRE(plain.offset == cached.offset);
+      REQUIRE(plain.quality == cached.quality);
+      REQUIRE(plain.planar == cached.planar);
+    }
+  }
+  CHECK(hits > 2000);
+  CHECK(kept > hits / 4);  // the warm start is exercised: many neighbours stay the same
+  CHECK(kept < hits);      // ... and many change
+}
+
 TEST_CASE("kdtree_plane: invalid configuration and input are reported", "[kdtree_plane]") {
   auto make = [](auto edit) {
     KdTreePlaneMap::Config c;

@@ -17,6 +17,13 @@
 /// radius of sensor_origin. match() is const, thread-safe for concurrent readers, allocates
 /// nothing, and returns the best local plane near the query (or false). See
 /// docs/customization.md#correspondence-policies.
+///
+/// Optional: a nested trivially copyable, default-constructible `MatchCache` and
+///     bool match(const fastlo::Vec3f&, fastlo::PlaneMatch&, MatchCache&) const;
+/// that gives the answer of match(q, out) while using, and updating, what the cache keeps from
+/// the previous query of the same source point. PointToPlaneIcp keeps one default-constructed
+/// cache per source point for the length of one align() call (the map does not change
+/// meanwhile), so a map can start each Gauss-Newton iteration's search from the last one's.
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 
@@ -34,6 +41,16 @@ struct has_match<M, std::void_t<decltype(std::declval<const M&>().match(
                                                            std::declval<PlaneMatch&>())),
                    bool> {};
 template <class M, class = void>
+struct has_match_cache : std::false_type {};
+template <class M>
+struct has_match_cache<M, std::void_t<typename M::MatchCache,
+                                      decltype(std::declval<const M&>().match(
+                                          std::declval<const Vec3f&>(),
+                                          std::declval<PlaneMatch&>(),
+                                          std::declval<typename M::MatchCache&>()))>>
+    : std::bool_constant<std::is_trivially_copyable_v<typename M::MatchCache> &&
+                         std::is_default_constructible_v<typename M::MatchCache>> {};
+template <class M, class = void>
 struct has_insert : std::false_type {};
 template <class M>
 struct has_insert<M, std::void_t<decltype(std::declval<M&>().insert(
@@ -48,6 +65,10 @@ struct has_config<M, std::void_t<typename M::Config>> : std::true_type {};
 template <class M>
 inline constexpr bool is_map_v =
     detail::has_match<M>::value && detail::has_insert<M>::value && detail::has_config<M>::value;
+
+/// True when M offers the cached match overload (see the top of this file).
+template <class M>
+inline constexpr bool has_match_cache_v = detail::has_match_cache<M>::value;
 
 /// Checked once at each entry point that takes a map policy.
 template <class M>

@@ -293,15 +293,42 @@ class KdTreePlaneMap {
     for (auto& c : chunks_) c->touched = false;
   }
 
+  /// The nearest map point found by the last match() of one source point (see
+  /// correspondence/concept.hpp): the next search starts bounded by its distance, so it prunes
+  /// from the first node on. It finds the same nearest point; only among points at exactly the
+  /// same distance may it keep the previous one. Valid while the map is not changed.
+  struct MatchCache {
+    const detail::kdtree_plane::Chunk* chunk = nullptr;
+    std::uint32_t index = 0;
+  };
+
   /// The plane of the k-NN neighbourhood at q, or false when q is farther than
   /// max_neighbor_distance from the map or the neighbourhood is not planar.
   bool match(const Vec3f& q, PlaneMatch& out) const {
+    MatchCache fresh;
+    return match(q, out, fresh);
+  }
+
+  /// match(q, out), its nearest-point search bounded by the previous one in `cache`.
+  bool match(const Vec3f& q, PlaneMatch& out, MatchCache& cache) const {
     if (chunks_.empty() || !q.allFinite()) return false;
     if (cfg_.cache_planes) {
       detail::kdtree_plane::NearestSet best(radius2_);
+      if (cache.chunk != nullptr) {
+        const Vec3f& p = cache.chunk->points[cache.index];
+        const float dx = p.x() - q.x(), dy = p.y() - q.y(), dz = p.z() - q.z();
+        const float d2 = dx * dx + dy * dy + dz * dz;
+        if (d2 < radius2_) {
+          best.best2 = d2;
+          best.index = cache.index;
+          best.chunk = cache.chunk;
+        }
+      }
       visit(q, [&] { return static_cast<double>(best.best2); },
             [&](const detail::kdtree_plane::Chunk& c) { nearest_in(c, q.data(), best); });
       if (best.chunk == nullptr) return false;
+      cache.chunk = best.chunk;
+      cache.index = best.index;
       const auto& pl = best.chunk->planes[best.index];
       if (!(pl.quality >= 0.0f)) return false;
       out.normal = Vec3d(pl.nx, pl.ny, pl.nz);

@@ -34,6 +34,9 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
+#include <new>
+#include <type_traits>
 #include <vector>
 
 namespace fastlo {
@@ -174,6 +177,17 @@ class PointToPlaneIcp {
     qual_.resize(n);
     planar_.resize(n);
     jac_.resize(n);
+    // One match cache per source point, for maps that offer it (correspondence/concept.hpp):
+    // iteration k + 1's search starts from what iteration k found for the same point.
+    using Cache = MatchCacheOf<Map>;
+    Cache* caches = nullptr;
+    if constexpr (correspondence::has_match_cache_v<Map>) {
+      cache_bytes_.resize(n * sizeof(Cache) + alignof(Cache));
+      void* raw = cache_bytes_.data();
+      std::size_t space = cache_bytes_.size();
+      caches = static_cast<Cache*>(std::align(alignof(Cache), n * sizeof(Cache), raw, space));
+      for (std::size_t i = 0; i < n; ++i) new (caches + i) Cache();
+    }
 
     Mat3d R = initial.linear();
     Vec3d t = initial.translation();
@@ -190,7 +204,8 @@ class PointToPlaneIcp {
         for (std::size_t i = c * chunk; i < e; ++i) {
           double r = 0.0, q = 0.0;  // q is stored even when there is no match
           bool planar = true;
-          residual_[i] = linearize(source[i], map, R, t, gate, jac_[i].data(), r, q, planar)
+          residual_[i] = linearize(source[i], map, R, t, gate, jac_[i].data(), r, q, planar,
+                                   caches ? caches + i : nullptr)
                              ? r
                              : std::numeric_limits<double>::quiet_NaN();
           qual_[i] = q;
@@ -303,13 +318,32 @@ class PointToPlaneIcp {
   }
 
  private:
+  /// Map::MatchCache, or an empty stand-in for maps without one.
+  struct NoMatchCache {};
+  template <class Map, class = void>
+  struct MatchCacheSelect {
+    using type = NoMatchCache;
+  };
+  template <class Map>
+  struct MatchCacheSelect<Map, std::enable_if_t<correspondence::has_match_cache_v<Map>>> {
+    using type = typename Map::MatchCache;
+  };
+  template <class Map>
+  using MatchCacheOf = typename MatchCacheSelect<Map>::type;
+
   template <class Map>
   static bool linearize(const Vec3f& pf, const Map& map, const Mat3d& R, const Vec3d& t,
-                        double gate, double* J, double& r, double& quality, bool& planar) {
+                        double gate, double* J, double& r, double& quality, bool& planar,
+                        MatchCacheOf<Map>* cache) {
     const Vec3d rp = R * pf.cast<double>();
     const Vec3d q = rp + t;
     PlaneMatch m;
-    if (!map.match(q.cast<float>(), m)) return false;
+    bool found;
+    if constexpr (correspondence::has_match_cache_v<Map>)
+      found = map.match(q.cast<float>(), m, *cache);
+    else
+      found = map.match(q.cast<float>(), m);
+    if (!found) return false;
     r = m.normal.dot(q) + m.offset;
     if (!(std::abs(r) <= gate)) return false;
     const Vec3d c = rp.cross(m.normal);
@@ -397,6 +431,7 @@ class PointToPlaneIcp {
   std::vector<double> residual_, qual_, abs_;
   std::vector<std::uint8_t> planar_;
   std::vector<std::array<double, 6>> jac_;
+  std::vector<unsigned char> cache_bytes_;  // Map::MatchCache per source point (align)
 };
 
 /// One-shot convenience wrapper.
