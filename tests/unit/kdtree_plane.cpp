@@ -403,7 +403,7 @@ TEST_CASE("kdtree_plane: a match cache gives the answers of the uncached match",
     p = Vec3f(static_cast<float>(rng.uniform(-12, 12)), static_cast<float>(rng.uniform(-12, 12)),
               static_cast<float>(rng.uniform(-0.5, 6)));
   std::vector<KdTreePlaneMap::MatchCache> cache(q.size());
-  int hits = 0, kept = 0;
+  int hits = 0, kept = 0, answered = 0;
   for (int it = 0; it < 6; ++it) {
     for (std::size_t i = 0; i < q.size(); ++i) {
       const double step = (i % 7 == 0) ? 1.5 : 0.03;
@@ -418,6 +418,8 @@ TEST_CASE("kdtree_plane: a match cache gives the answers of the uncached match",
       if (!rp) continue;
       ++hits;
       kept += (before.chunk == cache[i].chunk && before.index == cache[i].index) ? 1 : 0;
+      // Answered from the cache without a search: the searched query is still the old one.
+      answered += std::equal(before.q, before.q + 3, cache[i].q) && before.safe2 > 0.0f ? 1 : 0;
       REQUIRE(plain.normal == cached.normal);
       REQUIRE(plain.offset == cached.offset);
       REQUIRE(plain.quality == cached.quality);
@@ -427,6 +429,8 @@ TEST_CASE("kdtree_plane: a match cache gives the answers of the uncached match",
   CHECK(hits > 2000);
   CHECK(kept > hits / 4);  // the warm start is exercised: many neighbours stay the same
   CHECK(kept < hits);      // ... and many change
+  CHECK(answered > hits / 10);  // small steps stay inside the search-free ball
+  CHECK(answered < kept);
 }
 
 TEST_CASE("kdtree_plane: invalid configuration and input are reported", "[kdtree_plane]") {

@@ -174,22 +174,32 @@ struct Chunk {
   }
 };
 
-/// 1-NN result set bounded by an initial radius (nanoflann ResultSet interface) that
-/// accumulates over several chunks; `current` names the chunk being searched.
-struct NearestSet {
-  float best2;
-  std::uint32_t index = 0;
+/// The two nearest points within an initial radius (nanoflann ResultSet interface), over several
+/// chunks; `current` names the chunk being searched. A point offered twice (a warm start's seed
+/// found again by the search) is kept once.
+struct Nearest2Set {
+  float d1, d2;  // squared distances, d1 <= d2; the radius while unfilled
+  std::uint32_t i1 = 0, i2 = 0;
+  const Chunk* c1 = nullptr;
+  const Chunk* c2 = nullptr;
   const Chunk* current = nullptr;
-  const Chunk* chunk = nullptr;
-  explicit NearestSet(float radius2) : best2(radius2) {}
-  std::size_t size() const { return chunk != nullptr ? 1 : 0; }
+  explicit Nearest2Set(float radius2) : d1(radius2), d2(radius2) {}
+  std::size_t size() const { return (c1 != nullptr ? 1 : 0) + (c2 != nullptr ? 1 : 0); }
   bool full() const { return true; }
-  float worstDist() const { return best2; }
-  bool addPoint(float d2, std::uint32_t i) {
-    if (d2 < best2) {
-      best2 = d2;
-      index = i;
-      chunk = current;
+  float worstDist() const { return d2; }
+  bool addPoint(float d, std::uint32_t i) {
+    if (!(d < d2) || (i == i1 && current == c1)) return true;
+    if (d < d1) {
+      d2 = d1;
+      i2 = i1;
+      c2 = c1;
+      d1 = d;
+      i1 = i;
+      c1 = current;
+    } else {
+      d2 = d;
+      i2 = i;
+      c2 = current;
     }
     return true;
   }
@@ -293,13 +303,21 @@ class KdTreePlaneMap {
     for (auto& c : chunks_) c->touched = false;
   }
 
-  /// The nearest map point found by the last match() of one source point (see
-  /// correspondence/concept.hpp): the next search starts bounded by its distance, so it prunes
-  /// from the first node on. It finds the same nearest point; only among points at exactly the
-  /// same distance may it keep the previous one. Valid while the map is not changed.
+  /// What the last search of one source point found (see correspondence/concept.hpp): its two
+  /// nearest map points and the nearest one's plane. The next query of that point is answered
+  /// without a search when it lies within `safe` of the searched one: by the triangle inequality
+  /// the nearest point cannot have changed (nor left the search radius) while the query moved
+  /// less than half the gap between the nearest and second-nearest distance. Otherwise the
+  /// search starts bounded by the two points' distances, so it prunes from the first node on.
+  /// Either way match() finds the same nearest point as a fresh search; only among points at
+  /// exactly the same distance may it keep the previous one. Valid while the map is not changed.
   struct MatchCache {
-    const detail::kdtree_plane::Chunk* chunk = nullptr;
-    std::uint32_t index = 0;
+    const detail::kdtree_plane::Chunk* chunk = nullptr;   // the nearest point (none: nullptr)
+    const detail::kdtree_plane::Chunk* chunk2 = nullptr;  // the second nearest
+    std::uint32_t index = 0, index2 = 0;
+    float q[3] = {0.0f, 0.0f, 0.0f};  // the searched query
+    float safe2 = -1.0f;              // squared radius of the search-free ball around q
+    detail::kdtree_plane::CachedPlane plane;  // the nearest point's
   };
 
   /// The plane of the k-NN neighbourhood at q, or false when q is farther than
@@ -309,43 +327,42 @@ class KdTreePlaneMap {
     return match(q, out, fresh);
   }
 
-  /// match(q, out), its nearest-point search bounded by the previous one in `cache`.
+  /// match(q, out), answered from `cache` when q is near enough to its last search, else
+  /// searched with the bound the cache gives.
   bool match(const Vec3f& q, PlaneMatch& out, MatchCache& cache) const {
     if (chunks_.empty() || !q.allFinite()) return false;
     if (cfg_.cache_planes) {
-      detail::kdtree_plane::NearestSet best(radius2_);
-      if (cache.chunk != nullptr) {
-        const Vec3f& p = cache.chunk->points[cache.index];
-        const float dx = p.x() - q.x(), dy = p.y() - q.y(), dz = p.z() - q.z();
-        const float d2 = dx * dx + dy * dy + dz * dz;
-        if (d2 < radius2_) {
-          best.best2 = d2;
-          best.index = cache.index;
-          best.chunk = cache.chunk;
-        }
-      }
-      visit(q, [&] { return static_cast<double>(best.best2); },
-            [&](const detail::kdtree_plane::Chunk& c) { nearest_in(c, q.data(), best); });
-      if (best.chunk == nullptr) return false;
-      cache.chunk = best.chunk;
-      cache.index = best.index;
-      const auto& pl = best.chunk->planes[best.index];
-      if (!(pl.quality >= 0.0f)) return false;
-      out.normal = Vec3d(pl.nx, pl.ny, pl.nz);
-      out.offset = pl.offset;
-      out.quality = pl.quality;
-      out.planar = pl.planar != 0;
-      return true;
+      if (squared_distance(q.data(), cache.q) < cache.safe2) return from_plane(cache.plane, out);
+      detail::kdtree_plane::Nearest2Set best(radius2_);
+      auto seed = [&](const detail::kdtree_plane::Chunk* c, std::uint32_t i) {
+        if (c == nullptr) return;
+        best.current = c;
+        best.addPoint(squared_distance(c->points[i].data(), q.data()), i);
+      };
+      seed(cache.chunk, cache.index);
+      seed(cache.chunk2, cache.index2);
+      visit(q, [&] { return static_cast<double>(best.d2); },
+            [&](const detail::kdtree_plane::Chunk& c) { nearest2_in(c, q.data(), best); });
+      cache.chunk = best.c1;
+      cache.index = best.i1;
+      cache.chunk2 = best.c2;
+      cache.index2 = best.i2;
+      std::copy(q.data(), q.data() + 3, cache.q);
+      cache.safe2 = -1.0f;
+      if (best.c1 == nullptr) return false;
+      cache.plane = best.c1->planes[best.i1];
+      // Half the gap between the two nearest distances (the second capped by the search
+      // radius), less a margin far above float rounding of these distances.
+      const float r1 = std::sqrt(best.d1), r2 = std::sqrt(best.d2);
+      const float safe = 0.5f * (r2 - r1) - 1e-5f * (1.0f + r2);
+      if (safe > 0.0f) cache.safe2 = safe * safe;
+      return from_plane(cache.plane, out);
     }
     detail::kdtree_plane::KnnSet<kMaxK> knn(cfg_.k, radius2_);
     knn_search(q, knn);
     detail::kdtree_plane::CachedPlane pl;
     if (!fit(knn, pl)) return false;
-    out.normal = Vec3d(pl.nx, pl.ny, pl.nz);
-    out.offset = pl.offset;
-    out.quality = pl.quality;
-    out.planar = pl.planar != 0;
-    return true;
+    return from_plane(pl, out);
   }
 
   /// Number of stored map points (occupied voxels).
@@ -419,17 +436,28 @@ class KdTreePlaneMap {
     }
   }
 
-  /// 1-NN of q in chunk c (tree, then tail), improving `best`.
-  static void nearest_in(const Chunk& c, const float* q, detail::kdtree_plane::NearestSet& best) {
-    if (!(c.box_dist2(q) < best.best2)) return;
+  static float squared_distance(const float* a, const float* b) {
+    const float dx = a[0] - b[0], dy = a[1] - b[1], dz = a[2] - b[2];
+    return dx * dx + dy * dy + dz * dz;
+  }
+
+  static bool from_plane(const CachedPlane& pl, PlaneMatch& out) {
+    if (!(pl.quality >= 0.0f)) return false;
+    out.normal = Vec3d(pl.nx, pl.ny, pl.nz);
+    out.offset = pl.offset;
+    out.quality = pl.quality;
+    out.planar = pl.planar != 0;
+    return true;
+  }
+
+  /// The two nearest points to q in chunk c (tree, then tail), improving `best`.
+  static void nearest2_in(const Chunk& c, const float* q, detail::kdtree_plane::Nearest2Set& best) {
+    if (!(c.box_dist2(q) < best.d2)) return;
     best.current = &c;
     if (c.built > 0) c.tree->findNeighbors(best, q, nanoflann::SearchParams());
     const std::size_t n = c.points.size();
-    for (std::size_t i = c.built; i < n; ++i) {
-      const Vec3f& p = c.points[i];
-      const float dx = p.x() - q[0], dy = p.y() - q[1], dz = p.z() - q[2];
-      best.addPoint(dx * dx + dy * dy + dz * dz, static_cast<std::uint32_t>(i));
-    }
+    for (std::size_t i = c.built; i < n; ++i)
+      best.addPoint(squared_distance(c.points[i].data(), q), static_cast<std::uint32_t>(i));
   }
 
   /// k-NN of q in chunk c (tree, then tail), accumulating into knn.
@@ -439,11 +467,8 @@ class KdTreePlaneMap {
     knn.current = &c;
     if (c.built > 0) c.tree->findNeighbors(knn, q, nanoflann::SearchParams());
     const std::size_t n = c.points.size();
-    for (std::size_t i = c.built; i < n; ++i) {
-      const Vec3f& p = c.points[i];
-      const float dx = p.x() - q[0], dy = p.y() - q[1], dz = p.z() - q[2];
-      knn.addPoint(dx * dx + dy * dy + dz * dz, static_cast<std::uint32_t>(i));
-    }
+    for (std::size_t i = c.built; i < n; ++i)
+      knn.addPoint(squared_distance(c.points[i].data(), q), static_cast<std::uint32_t>(i));
   }
 
   template <int N>
