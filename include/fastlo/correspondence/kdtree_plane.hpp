@@ -174,6 +174,27 @@ struct Chunk {
   }
 };
 
+/// The nearest point within an initial radius (nanoflann ResultSet interface), over several
+/// chunks; `current` names the chunk being searched.
+struct NearestSet {
+  float d1;  // squared distance; the radius while unfilled
+  std::uint32_t i1 = 0;
+  const Chunk* c1 = nullptr;
+  const Chunk* current = nullptr;
+  explicit NearestSet(float radius2) : d1(radius2) {}
+  std::size_t size() const { return c1 != nullptr ? 1 : 0; }
+  bool full() const { return true; }
+  float worstDist() const { return d1; }
+  bool addPoint(float d, std::uint32_t i) {
+    if (d < d1) {
+      d1 = d;
+      i1 = i;
+      c1 = current;
+    }
+    return true;
+  }
+};
+
 /// The two nearest points within an initial radius (nanoflann ResultSet interface), over several
 /// chunks; `current` names the chunk being searched. A point offered twice (a warm start's seed
 /// found again by the search) is kept once.
@@ -323,46 +344,46 @@ class KdTreePlaneMap {
   /// The plane of the k-NN neighbourhood at q, or false when q is farther than
   /// max_neighbor_distance from the map or the neighbourhood is not planar.
   bool match(const Vec3f& q, PlaneMatch& out) const {
-    MatchCache fresh;
-    return match(q, out, fresh);
+    if (chunks_.empty() || !q.allFinite()) return false;
+    if (cfg_.cache_planes) {
+      detail::kdtree_plane::NearestSet best(radius2_);
+      search(q, best);
+      return best.c1 != nullptr && from_plane(best.c1->planes[best.i1], out);
+    }
+    detail::kdtree_plane::KnnSet<kMaxK> knn(cfg_.k, radius2_);
+    search(q, knn);
+    detail::kdtree_plane::CachedPlane pl;
+    return fit(knn, pl) && from_plane(pl, out);
   }
 
   /// match(q, out), answered from `cache` when q is near enough to its last search, else
-  /// searched with the bound the cache gives.
+  /// searched with the bound the cache gives (and the cache updated).
   bool match(const Vec3f& q, PlaneMatch& out, MatchCache& cache) const {
-    if (chunks_.empty() || !q.allFinite()) return false;
-    if (cfg_.cache_planes) {
-      if (squared_distance(q.data(), cache.q) < cache.safe2) return from_plane(cache.plane, out);
-      detail::kdtree_plane::Nearest2Set best(radius2_);
-      auto seed = [&](const detail::kdtree_plane::Chunk* c, std::uint32_t i) {
-        if (c == nullptr) return;
-        best.current = c;
-        best.addPoint(squared_distance(c->points[i].data(), q.data()), i);
-      };
-      seed(cache.chunk, cache.index);
-      seed(cache.chunk2, cache.index2);
-      visit(q, [&] { return static_cast<double>(best.d2); },
-            [&](const detail::kdtree_plane::Chunk& c) { nearest2_in(c, q.data(), best); });
-      cache.chunk = best.c1;
-      cache.index = best.i1;
-      cache.chunk2 = best.c2;
-      cache.index2 = best.i2;
-      std::copy(q.data(), q.data() + 3, cache.q);
-      cache.safe2 = -1.0f;
-      if (best.c1 == nullptr) return false;
-      cache.plane = best.c1->planes[best.i1];
-      // Half the gap between the two nearest distances (the second capped by the search
-      // radius), less a margin far above float rounding of these distances.
-      const float r1 = std::sqrt(best.d1), r2 = std::sqrt(best.d2);
-      const float safe = 0.5f * (r2 - r1) - 1e-5f * (1.0f + r2);
-      if (safe > 0.0f) cache.safe2 = safe * safe;
-      return from_plane(cache.plane, out);
-    }
-    detail::kdtree_plane::KnnSet<kMaxK> knn(cfg_.k, radius2_);
-    knn_search(q, knn);
-    detail::kdtree_plane::CachedPlane pl;
-    if (!fit(knn, pl)) return false;
-    return from_plane(pl, out);
+    if (!cfg_.cache_planes || chunks_.empty() || !q.allFinite()) return match(q, out);
+    if (squared_distance(q.data(), cache.q) < cache.safe2) return from_plane(cache.plane, out);
+    detail::kdtree_plane::Nearest2Set best(radius2_);
+    auto seed = [&](const detail::kdtree_plane::Chunk* c, std::uint32_t i) {
+      if (c == nullptr) return;
+      best.current = c;
+      best.addPoint(squared_distance(c->points[i].data(), q.data()), i);
+    };
+    seed(cache.chunk, cache.index);
+    seed(cache.chunk2, cache.index2);
+    search(q, best);
+    cache.chunk = best.c1;
+    cache.index = best.i1;
+    cache.chunk2 = best.c2;
+    cache.index2 = best.i2;
+    std::copy(q.data(), q.data() + 3, cache.q);
+    cache.safe2 = -1.0f;
+    if (best.c1 == nullptr) return false;
+    cache.plane = best.c1->planes[best.i1];
+    // Half the gap between the two nearest distances (the second capped by the search
+    // radius), less a margin far above float rounding of these distances.
+    const float r1 = std::sqrt(best.d1), r2 = std::sqrt(best.d2);
+    const float safe = 0.5f * (r2 - r1) - 1e-5f * (1.0f + r2);
+    if (safe > 0.0f) cache.safe2 = safe * safe;
+    return from_plane(cache.plane, out);
   }
 
   /// Number of stored map points (occupied voxels).
@@ -450,31 +471,23 @@ class KdTreePlaneMap {
     return true;
   }
 
-  /// The two nearest points to q in chunk c (tree, then tail), improving `best`.
-  static void nearest2_in(const Chunk& c, const float* q, detail::kdtree_plane::Nearest2Set& best) {
-    if (!(c.box_dist2(q) < best.d2)) return;
-    best.current = &c;
-    if (c.built > 0) c.tree->findNeighbors(best, q, nanoflann::SearchParams());
+  /// Offers set (NearestSet, Nearest2Set, KnnSet) the points of chunk c (tree, then unindexed
+  /// tail) when its box is nearer than the set's bound.
+  template <class Set>
+  static void search_in(const Chunk& c, const float* q, Set& set) {
+    if (!(c.box_dist2(q) < set.worstDist())) return;
+    set.current = &c;
+    if (c.built > 0) c.tree->findNeighbors(set, q, nanoflann::SearchParams());
     const std::size_t n = c.points.size();
     for (std::size_t i = c.built; i < n; ++i)
-      best.addPoint(squared_distance(c.points[i].data(), q), static_cast<std::uint32_t>(i));
+      set.addPoint(squared_distance(c.points[i].data(), q), static_cast<std::uint32_t>(i));
   }
 
-  /// k-NN of q in chunk c (tree, then tail), accumulating into knn.
-  template <int N>
-  static void knn_in(const Chunk& c, const float* q, KnnSet<N>& knn) {
-    if (!(c.box_dist2(q) < knn.worstDist())) return;
-    knn.current = &c;
-    if (c.built > 0) c.tree->findNeighbors(knn, q, nanoflann::SearchParams());
-    const std::size_t n = c.points.size();
-    for (std::size_t i = c.built; i < n; ++i)
-      knn.addPoint(squared_distance(c.points[i].data(), q), static_cast<std::uint32_t>(i));
-  }
-
-  template <int N>
-  void knn_search(const Vec3f& q, KnnSet<N>& knn) const {
-    visit(q, [&] { return static_cast<double>(knn.worstDist()); },
-          [&](const Chunk& c) { knn_in(c, q.data(), knn); });
+  /// Offers set the map points near q, chunk by chunk, within its shrinking bound.
+  template <class Set>
+  void search(const Vec3f& q, Set& set) const {
+    visit(q, [&] { return static_cast<double>(set.worstDist()); },
+          [&](const Chunk& c) { search_in(c, q.data(), set); });
   }
 
   /// PCA plane of the k neighbours in knn; false (and quality -1) unless all k were found and
@@ -519,7 +532,7 @@ class KdTreePlaneMap {
   template <int N>
   void refit_point(Chunk& c, std::uint32_t i, KnnSet<N>& knn) const {
     knn.count = 0;
-    knn_search(c.points[i], knn);
+    search(c.points[i], knn);
     fit(knn, c.planes[i]);
   }
 
