@@ -281,6 +281,57 @@ TEST_CASE("kdtree_plane: match equals a brute-force k-NN plane fit", "[kdtree_pl
   CHECK(found == checked);
 }
 
+TEST_CASE("kdtree_plane: planes refreshed over many keyframes are the k-NN fits of the map",
+          "[kdtree_plane]") {
+  // Cached planes, points arriving in 40 keyframes: a map point's plane is refitted (within its
+  // old k-th neighbour distance, or unbounded when points were pruned) when a new point lands in
+  // its k-NN ball. Queried at the map point itself, match() returns that point's plane; it
+  // must be the brute-force k-NN fit of the final map except where a new point entered the
+  // ball of a point that is not among its own k nearest (the refresh test is one-sided).
+  // The second pass's origin prunes the far side of the scene, so neighbourhoods lose points.
+  KdTreePlaneMap::Config cfg;
+  cfg.chunk_size = 2.0;
+  cfg.rebuild_pending = 8;
+  cfg.max_range = 14.0;
+  cfg.max_plane_thickness = 1e9;
+  cfg.max_flatness = 1e9;
+  KdTreePlaneMap map(cfg);
+  const Cloud pts = sample_planes(scene_planes(), 23);
+  const std::size_t batches = 40;
+  for (int pass = 0; pass < 2; ++pass) {
+    for (std::size_t b = 0; b < batches; ++b) {
+      Cloud part(pts.begin() + static_cast<long>(pts.size() * b / batches),
+                 pts.begin() + static_cast<long>(pts.size() * (b + 1) / batches));
+      map.insert(part, pass == 0 ? Vec3d(0, 0, 1.5) : Vec3d(-4.0, 2.0, 1.5));
+    }
+  }
+  const Cloud stored = map.points();
+  int checked = 0, agree = 0;
+  for (std::size_t i = 0; i < stored.size(); i += 3) {
+    const auto nb = brute_knn(stored, stored[i], cfg.k, cfg.max_neighbor_distance);
+    if (static_cast<int>(nb.size()) < cfg.k) continue;
+    Vec3d sum = Vec3d::Zero();
+    fastlo::Mat3d outer = fastlo::Mat3d::Zero();
+    for (const Vec3f& p : nb) {
+      const Vec3d d = p.cast<double>() - nb[0].cast<double>();
+      sum += d;
+      outer += d * d.transpose();
+    }
+    const fastlo::PlaneFit f = fastlo::fit_plane_from_moments(nb.size(), sum, outer);
+    if (!f.valid || f.planarity() < 1e-3) continue;
+    ++checked;
+    PlaneMatch m;
+    if (map.match(stored[i], m) && angle_deg(m.normal, f.normal) < 1e-3 &&
+        std::abs(m.residual(f.centroid + nb[0].cast<double>())) < 1e-4)
+      ++agree;
+  }
+  // 92 % agree (1469 of 1597); without the refits of stale neighbours 21 %, with their search
+  // bounded below the old k-th distance 70 %.
+  CAPTURE(checked, agree);
+  CHECK(checked > 1000);
+  CHECK(agree >= 0.9 * checked);
+}
+
 TEST_CASE("kdtree_plane: one point per voxel, re-inserting does not grow the map",
           "[kdtree_plane]") {
   KdTreePlaneMap map;

@@ -528,11 +528,21 @@ class KdTreePlaneMap {
     return true;
   }
 
-  /// Fit the plane of point i of chunk c from its own k-NN.
+  /// Fit the plane of point i of chunk c from its own k-NN, searched within reach2 when given
+  /// (the squared distance that held k neighbours before: a search bounded just above it finds
+  /// the same k nearest, with the same ties, as an unbounded one whenever k are still there;
+  /// else it is redone unbounded).
   template <int N>
-  void refit_point(Chunk& c, std::uint32_t i, KnnSet<N>& knn) const {
+  void refit_point(Chunk& c, std::uint32_t i, KnnSet<N>& knn, float reach2 = 0.0f) const {
+    const float bound = std::nextafter(reach2, std::numeric_limits<float>::infinity());
     knn.count = 0;
+    knn.radius2 = reach2 > 0.0f && bound < radius2_ ? bound : radius2_;
     search(c.points[i], knn);
+    if (knn.count < cfg_.k && knn.radius2 < radius2_) {
+      knn.count = 0;
+      knn.radius2 = radius2_;
+      search(c.points[i], knn);
+    }
     fit(knn, c.planes[i]);
   }
 
@@ -569,7 +579,7 @@ class KdTreePlaneMap {
     }
     for (auto& [c, i] : work_) c->planes[i].state = kFitted;
     for (auto& [c, i] : stale_) {
-      refit_point(*c, i, knn);
+      refit_point(*c, i, knn, c->planes[i].reach2);
       c->planes[i].state = kFitted;
     }
   }
