@@ -283,12 +283,12 @@ TEST_CASE("kdtree_plane: match equals a brute-force k-NN plane fit", "[kdtree_pl
 
 TEST_CASE("kdtree_plane: planes refreshed over many keyframes are the k-NN fits of the map",
           "[kdtree_plane]") {
-  // Cached planes, points arriving in 40 keyframes: a map point's plane is refitted (within its
-  // old k-th neighbour distance, or unbounded when points were pruned) when a new point lands in
-  // its k-NN ball. Queried at the map point itself, match() returns that point's plane; it
-  // must be the brute-force k-NN fit of the final map except where a new point entered the
-  // ball of a point that is not among its own k nearest (the refresh test is one-sided).
-  // The second pass's origin prunes the far side of the scene, so neighbourhoods lose points.
+  // Cached planes, points arriving in 40 keyframes: a new point's plane is fitted from its k
+  // nearest, and an older point is refitted (within its old k-th neighbour distance, or
+  // unbounded when points were pruned) when a new point lands in its k-NN ball. Queried at the
+  // map point itself, match() returns that point's plane; it must be the brute-force k-NN fit
+  // of the final map. The second pass's origin prunes the far side of the scene, so
+  // neighbourhoods lose points too.
   KdTreePlaneMap::Config cfg;
   cfg.chunk_size = 2.0;
   cfg.rebuild_pending = 8;
@@ -325,11 +325,11 @@ TEST_CASE("kdtree_plane: planes refreshed over many keyframes are the k-NN fits 
         std::abs(m.residual(f.centroid + nb[0].cast<double>())) < 1e-4)
       ++agree;
   }
-  // 92 % agree (1469 of 1597); without the refits of stale neighbours 21 %, with their search
-  // bounded below the old k-th distance 70 %.
+  // 99.6 % agree (1590 of 1597). Stale neighbours looked for among the new point's k nearest
+  // only: 92 %; not refitted: 21 %; refitted within less than the old k-th distance: 82 %.
   CAPTURE(checked, agree);
   CHECK(checked > 1000);
-  CHECK(agree >= 0.9 * checked);
+  CHECK(agree >= 0.98 * checked);
 }
 
 TEST_CASE("kdtree_plane: one point per voxel, re-inserting does not grow the map",

@@ -528,13 +528,14 @@ class KdTreePlaneMap {
     return true;
   }
 
-  /// Fit the plane of point i of chunk c from its own k-NN, searched within reach2 when given
-  /// (the squared distance that held k neighbours before: a search bounded just above it finds
-  /// the same k nearest, with the same ties, as an unbounded one whenever k are still there;
-  /// else it is redone unbounded).
+  /// Refit the plane of point i of chunk c from its own k-NN, searched within reach2 (the
+  /// squared distance that held its k neighbours before: new points only shrink the ball, so a
+  /// search bounded just above it finds the same k nearest, with the same ties, as an unbounded
+  /// one whenever k are still there; else, after pruning, it is redone unbounded).
   template <int N>
-  void refit_point(Chunk& c, std::uint32_t i, KnnSet<N>& knn, float reach2 = 0.0f) const {
+  void refit_point(Chunk& c, std::uint32_t i, KnnSet<N>& knn, float reach2) const {
     const float bound = std::nextafter(reach2, std::numeric_limits<float>::infinity());
+    knn.k = cfg_.k;
     knn.count = 0;
     knn.radius2 = reach2 > 0.0f && bound < radius2_ ? bound : radius2_;
     search(c.points[i], knn);
@@ -560,13 +561,25 @@ class KdTreePlaneMap {
       for (std::uint32_t i = start; i < c->points.size(); ++i)
         if (c->planes[i].state == kNew) work_.emplace_back(c.get(), i);
     }
-    KnnSet<kMaxK> knn(cfg_.k, radius2_);
+    // A new point's plane is the fit of its k nearest; older points whose k-NN ball it entered
+    // are refitted. They are looked for among its 2k nearest: the k-NN relation is not
+    // symmetric (a point at the edge of a sparse patch has a wide ball that a new point can
+    // enter without that point being among the new one's own k nearest), and with only k a
+    // twelfth of the planes of a map built over many keyframes were stale
+    // (tests/unit/kdtree_plane.cpp; docs/benchmarks.md).
+    const int k_search = std::min(kMaxK, 2 * cfg_.k);
+    KnnSet<kMaxK> knn(k_search, radius2_);
     for (auto& [c, i] : work_) {
-      refit_point(*c, i, knn);
+      knn.k = k_search;
+      knn.count = 0;
+      knn.radius2 = radius2_;
+      search(c->points[i], knn);
+      const int found = knn.count;
+      knn.count = std::min(found, cfg_.k);  // the k nearest, in order
+      fit(knn, c->planes[i]);
+      knn.count = found;
       c->planes[i].state = kFresh;
       const Vec3f& p = c->points[i];
-      // Older neighbours whose k-NN ball p entered get refitted (the k-NN relation is nearly
-      // symmetric, so p's own neighbours are where they are).
       for (int j = 0; j < knn.count; ++j) {
         Chunk* nc = const_cast<Chunk*>(knn.chunk[j]);
         CachedPlane& np = nc->planes[knn.index[j]];
