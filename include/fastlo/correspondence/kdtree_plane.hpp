@@ -570,17 +570,15 @@ class KdTreePlaneMap {
     const int k_search = std::min(kMaxK, 2 * cfg_.k);
     KnnSet<kMaxK> knn(k_search, radius2_);
     for (auto& [c, i] : work_) {
-      knn.k = k_search;
       knn.count = 0;
       knn.radius2 = radius2_;
       search(c->points[i], knn);
       const int found = knn.count;
-      knn.count = std::min(found, cfg_.k);  // the k nearest, in order
+      knn.count = std::min(found, cfg_.k);  // fit the k nearest, in order
       fit(knn, c->planes[i]);
-      knn.count = found;
       c->planes[i].state = kFresh;
       const Vec3f& p = c->points[i];
-      for (int j = 0; j < knn.count; ++j) {
+      for (int j = 0; j < found; ++j) {
         Chunk* nc = const_cast<Chunk*>(knn.chunk[j]);
         CachedPlane& np = nc->planes[knn.index[j]];
         if (np.state != kFitted) continue;
