@@ -104,6 +104,21 @@ std::vector<Vec3f> brute_knn(const Cloud& pts, const Vec3f& q, int k, double rad
   return out;
 }
 
+/// Reference PCA plane of the points nb (moments relative to nb[0]); centroid in world frame.
+fastlo::PlaneFit fit_points(const std::vector<Vec3f>& nb) {
+  Vec3d sum = Vec3d::Zero();
+  fastlo::Mat3d outer = fastlo::Mat3d::Zero();
+  const Vec3d ref = nb[0].cast<double>();
+  for (const Vec3f& p : nb) {
+    const Vec3d d = p.cast<double>() - ref;
+    sum += d;
+    outer += d * d.transpose();
+  }
+  fastlo::PlaneFit f = fastlo::fit_plane_from_moments(static_cast<double>(nb.size()), sum, outer);
+  f.centroid += ref;
+  return f;
+}
+
 double angle_deg(const Vec3d& a, const Vec3d& b) {
   return std::acos(std::min(1.0, std::abs(a.normalized().dot(b.normalized())))) * 180.0 / M_PI;
 }
@@ -260,21 +275,13 @@ TEST_CASE("kdtree_plane: match equals a brute-force k-NN plane fit", "[kdtree_pl
       CHECK_FALSE(ok);
       continue;
     }
-    Vec3d sum = Vec3d::Zero();
-    fastlo::Mat3d outer = fastlo::Mat3d::Zero();
-    const Vec3d ref = nb[0].cast<double>();
-    for (const Vec3f& p : nb) {
-      const Vec3d d = p.cast<double>() - ref;
-      sum += d;
-      outer += d * d.transpose();
-    }
-    const fastlo::PlaneFit f = fastlo::fit_plane_from_moments(nb.size(), sum, outer);
+    const fastlo::PlaneFit f = fit_points(nb);
     if (!f.valid || f.planarity() < 1e-3) continue;  // degenerate: normal ill-defined
     ++checked;
     REQUIRE(ok);
     ++found;
     CHECK(angle_deg(m.normal, f.normal) < 1e-3);
-    CHECK(std::abs(m.residual(f.centroid + ref)) < 1e-4);
+    CHECK(std::abs(m.residual(f.centroid)) < 1e-4);
     CHECK(std::abs(m.quality - f.planarity()) < 1e-4);
   }
   CHECK(checked > 300);
@@ -310,19 +317,12 @@ TEST_CASE("kdtree_plane: planes refreshed over many keyframes are the k-NN fits 
   for (std::size_t i = 0; i < stored.size(); i += 3) {
     const auto nb = brute_knn(stored, stored[i], cfg.k, cfg.max_neighbor_distance);
     if (static_cast<int>(nb.size()) < cfg.k) continue;
-    Vec3d sum = Vec3d::Zero();
-    fastlo::Mat3d outer = fastlo::Mat3d::Zero();
-    for (const Vec3f& p : nb) {
-      const Vec3d d = p.cast<double>() - nb[0].cast<double>();
-      sum += d;
-      outer += d * d.transpose();
-    }
-    const fastlo::PlaneFit f = fastlo::fit_plane_from_moments(nb.size(), sum, outer);
+    const fastlo::PlaneFit f = fit_points(nb);
     if (!f.valid || f.planarity() < 1e-3) continue;
     ++checked;
     PlaneMatch m;
     if (map.match(stored[i], m) && angle_deg(m.normal, f.normal) < 1e-3 &&
-        std::abs(m.residual(f.centroid + nb[0].cast<double>())) < 1e-4)
+        std::abs(m.residual(f.centroid)) < 1e-4)
       ++agree;
   }
   // 99.6 % agree (1590 of 1597). Stale neighbours looked for among the new point's k nearest
