@@ -21,6 +21,8 @@ endif()
 
 option(FASTLO_BUILD_TESTS "Build the tests" ${FASTLO_IS_TOP})
 option(FASTLO_BUILD_EXAMPLES "Build the example programs" ${FASTLO_IS_TOP})
+option(FASTLO_EXAMPLES_ALL_KERNELS
+       "fastlo_kitti / fastlo_mid360 with every robust kernel (OFF: pko only, a quicker build)" ON)
 option(FASTLO_BUILD_BENCHMARKS "Build the Google Benchmark programs" OFF)
 option(FASTLO_BUILD_FUZZERS "Build libFuzzer targets (clang only)" OFF)
 option(FASTLO_NATIVE "Compile our own programs with -march=native" ON)
@@ -73,3 +75,13 @@ endif()
 if(FASTLO_BUILD_FUZZERS)
   add_subdirectory(tests/fuzz)
 endif()
+
+# Targets compiled at -O0 whatever the build type (scripts/ci_sanitize.sh: tests that take long
+# to compile and next to nothing to run). The flag goes after the build type's, so it wins.
+set(FASTLO_O0_TARGETS "" CACHE STRING "Targets compiled at -O0 (a ;-list)")
+foreach(_target IN LISTS FASTLO_O0_TARGETS)
+  if(NOT TARGET ${_target})
+    message(FATAL_ERROR "FASTLO_O0_TARGETS: no target ${_target}")
+  endif()
+  target_compile_options(${_target} PRIVATE -O0)
+endforeach()

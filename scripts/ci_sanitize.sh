@@ -18,6 +18,13 @@
 # (built with the same sanitizers, so a report in a program fails its test: the programs exit
 # non-zero under halt_on_error).
 #
+# Build time (about two thirds of this stage) is cut three ways, none of which removes a test
+# from the build: fastlo_kitti and fastlo_mid360 get the PKO kernel only
+# (FASTLO_EXAMPLES_ALL_KERNELS=OFF; their tests run the default kernel, and each kernel has its
+# own tests here); the tests below that compile long and run next to nothing are built at -O0
+# (ASan finds at least as much there; run time ~12x, so only tests that run < 1 s at -O1); and
+# see "Long drives" below.
+#
 # Why clang: GCC 12 with -fsanitize and -g needs ~460 s for our heaviest test translation unit
 # (variable tracking blows up in the policy-combination tests); clang 14 needs ~70 s at -O1 -g1.
 set -euo pipefail
@@ -46,9 +53,16 @@ extra=""
 programs="${FASTLO_ASAN_PROGRAMS:-on}"
 examples=ON
 [ "$programs" = off ] && examples=OFF
+# Compile seconds at -O1 -> at -O0 (clang 14, ASan + UBSan): catch_main 49 -> ~20, config_yaml 33,
+# surfel_registration 65 -> 28 (run 0.8 -> 12.5 s), the io_* and eval_* units 15-23 each.
+o0_targets="fastlo_catch_main;test_config_yaml;test_surfel_registration;test_plane_fit;test_lie"
+o0_targets="$o0_targets;test_io_cloud;test_io_kitti;test_io_pcd;test_io_ply;test_io_trajectory"
+o0_targets="$o0_targets;test_eval_ate;test_eval_matching;test_eval_metric;test_eval_plot"
+o0_targets="$o0_targets;test_sim_trajectory;test_sim_world"
 cmake --preset asan -G Ninja -B "$build" -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
   -DCMAKE_CXX_STANDARD=20 -DCMAKE_CXX_EXTENSIONS=OFF \
-  -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES="$examples" \
+  -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES="$examples" -DFASTLO_EXAMPLES_ALL_KERNELS=OFF \
+  "-DFASTLO_O0_TARGETS=${o0_targets}" \
   -DFASTLO_BUILD_BENCHMARKS=OFF -DFASTLO_BUILD_FUZZERS=OFF \
   "-DCMAKE_CXX_FLAGS=${san_flags} ${extra}" "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \
   >/dev/null
@@ -74,11 +88,14 @@ export ASAN_OPTIONS="halt_on_error=1:detect_leaks=1"
 export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 # Long drives that run no code under the sanitizers that another test does not already run:
 # the determinism check (two identical runs of the loop drive that the loop-closure test runs),
-# and the Huber / Cauchy cases of the simulated-drive test (the same pipeline as its PKO cases
-# with another weight function; every kernel has its own unit tests here). Together ~240 s of
-# CPU under ASan; the release stage (scripts/test.sh) runs all of them.
+# the Huber / Cauchy cases of the simulated-drive test (the same pipeline as its PKO cases
+# with another weight function; every kernel has its own unit tests here), and fastlo_kitti's
+# 330-scan loop drive, run three times (~100 s: the loop closure is test_slam_loop's, and the
+# program's loop output is programs_mid360 --loop-closure's). Together ~340 s of CPU under
+# ASan; the release stage (scripts/test.sh) runs all of them.
 repeats='slam_loop:slam: two runs give identical optimised trajectories'
 repeats="$repeats|odometry_sim:simulated loop drive: drift under 0.5 % of distance - Combos - [0134]\$"
+repeats="$repeats|programs_kitti:fastlo_kitti --loop-closure on a simulated drive"
 alt=""
 if [ -n "$program_tests" ]; then
   names=$(echo $program_tests | sed 's/ /|/g')
