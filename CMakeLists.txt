@@ -21,8 +21,6 @@ endif()
 
 option(FASTLO_BUILD_TESTS "Build the tests" ${FASTLO_IS_TOP})
 option(FASTLO_BUILD_EXAMPLES "Build the example programs" ${FASTLO_IS_TOP})
-option(FASTLO_EXAMPLES_ALL_KERNELS
-       "fastlo_kitti / fastlo_mid360 with every robust kernel (OFF: pko only, a quicker build)" ON)
 option(FASTLO_BUILD_BENCHMARKS "Build the Google Benchmark programs" OFF)
 option(FASTLO_BUILD_FUZZERS "Build libFuzzer targets (clang only)" OFF)
 option(FASTLO_NATIVE "Compile our own programs with -march=native" ON)

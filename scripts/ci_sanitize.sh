@@ -18,12 +18,9 @@
 # (built with the same sanitizers, so a report in a program fails its test: the programs exit
 # non-zero under halt_on_error).
 #
-# Build time (about two thirds of this stage) is cut three ways, none of which removes a test
-# from the build: fastlo_kitti and fastlo_mid360 get the PKO kernel only
-# (FASTLO_EXAMPLES_ALL_KERNELS=OFF; their tests run the default kernel, and each kernel has its
-# own tests here); the tests below that compile long and run next to nothing are built at -O0
-# (ASan finds at least as much there; run time ~12x, so only tests that run < 1 s at -O1); and
-# see "Long drives" below.
+# Build time is about two thirds of this stage. The tests listed below (o0_targets) compile
+# long and run next to nothing, so they are built at -O0 (ASan finds at least as much there;
+# run time ~12x, so only tests that run well under a second at -O1).
 #
 # Why clang: GCC 12 with -fsanitize and -g needs ~460 s for our heaviest test translation unit
 # (variable tracking blows up in the policy-combination tests); clang 14 needs ~70 s at -O1 -g1.
@@ -53,15 +50,16 @@ extra=""
 programs="${FASTLO_ASAN_PROGRAMS:-on}"
 examples=ON
 [ "$programs" = off ] && examples=OFF
-# Compile seconds at -O1 -> at -O0 (clang 14, ASan + UBSan): catch_main 49 -> ~20, config_yaml 33,
-# surfel_registration 65 -> 28 (run 0.8 -> 12.5 s), the io_* and eval_* units 15-23 each.
+# Compile seconds at -O1 -> -O0 (clang 14, ASan + UBSan, one CI run against the one before it):
+# catch_main 49 -> 15, surfel_registration 65 -> 31 (its run 0.8 -> 16 s), config_yaml 33 -> 17,
+# the io_* and eval_* units 15-23 -> 6-12 each (runs +1-6 s). Not sim_world: 17 -> 10, run +13.
 o0_targets="fastlo_catch_main;test_config_yaml;test_surfel_registration;test_plane_fit;test_lie"
 o0_targets="$o0_targets;test_io_cloud;test_io_kitti;test_io_pcd;test_io_ply;test_io_trajectory"
 o0_targets="$o0_targets;test_eval_ate;test_eval_matching;test_eval_metric;test_eval_plot"
-o0_targets="$o0_targets;test_sim_trajectory;test_sim_world"
+o0_targets="$o0_targets;test_sim_trajectory"
 cmake --preset asan -G Ninja -B "$build" -DCMAKE_C_COMPILER="$cc" -DCMAKE_CXX_COMPILER="$cxx" \
   -DCMAKE_CXX_STANDARD=20 -DCMAKE_CXX_EXTENSIONS=OFF \
-  -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES="$examples" -DFASTLO_EXAMPLES_ALL_KERNELS=OFF \
+  -DFASTLO_BUILD_TESTS=ON -DFASTLO_BUILD_EXAMPLES="$examples" \
   "-DFASTLO_O0_TARGETS=${o0_targets}" \
   -DFASTLO_BUILD_BENCHMARKS=OFF -DFASTLO_BUILD_FUZZERS=OFF \
   "-DCMAKE_CXX_FLAGS=${san_flags} ${extra}" "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=-O1 -g1 -DNDEBUG" \

@@ -37,10 +37,6 @@
 #include <type_traits>
 #include <vector>
 
-#ifndef FASTLO_EXAMPLES_ALL_KERNELS
-#define FASTLO_EXAMPLES_ALL_KERNELS 1
-#endif
-
 namespace fastlo::app {
 
 /// Set by the SIGINT handler; the loop finishes the current frame and stops.
@@ -235,16 +231,12 @@ template <class Point>
 using RunFn = RunResult (*)(const ProgramConfig&, const FrameSource<Point>&, const RunOptions&);
 
 /// The run for a map x kernel choice (2 x 7 instantiations; each serves both loop-closure
-/// descriptors and loop closure off). With FASTLO_EXAMPLES_ALL_KERNELS=0 (the CMake option
-/// FASTLO_EXAMPLES_ALL_KERNELS=OFF, which CI's sanitizer build uses) only the two PKO runs are
-/// compiled, and any other kernel is a ConfigError.
+/// descriptors and loop closure off).
 template <class Point>
 RunFn<Point> select_run(MapKind map, KernelKind kern) {
   using correspondence::KdTreePlaneMap;
   using correspondence::SurfelMap;
   using namespace kernel;
-  static_assert(kKernelNames.size() == 7 && kMapNames.size() == 2);
-#if FASTLO_EXAMPLES_ALL_KERNELS
   static constexpr RunFn<Point> kTable[2][7] = {
       {&run<Point, SurfelMap, Pko>, &run<Point, SurfelMap, Huber>, &run<Point, SurfelMap, Cauchy>,
        &run<Point, SurfelMap, GemanMcClure>, &run<Point, SurfelMap, Tukey>,
@@ -253,14 +245,8 @@ RunFn<Point> select_run(MapKind map, KernelKind kern) {
        &run<Point, KdTreePlaneMap, Cauchy>, &run<Point, KdTreePlaneMap, GemanMcClure>,
        &run<Point, KdTreePlaneMap, Tukey>, &run<Point, KdTreePlaneMap, Welsch>,
        &run<Point, KdTreePlaneMap, L2>}};
+  static_assert(kKernelNames.size() == 7 && kMapNames.size() == 2);
   return kTable[static_cast<int>(map)][static_cast<int>(kern)];
-#else
-  if (kern != KernelKind::kPko)
-    throw ConfigError(std::string("kernel ") + to_string(kern), "",
-                      "not compiled into this build, which has pko only (configured with "
-                      "FASTLO_EXAMPLES_ALL_KERNELS=OFF)");
-  return map == MapKind::kSurfel ? &run<Point, SurfelMap, Pko> : &run<Point, KdTreePlaneMap, Pko>;
-#endif
 }
 
 /// The summary lines on out:
