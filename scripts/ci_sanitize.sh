@@ -11,7 +11,7 @@
 #   FASTLO_ASAN_PROGRAMS=off scripts/ci_sanitize.sh  leave out the example programs and the five
 #                                                   tests that drive them (programs_*,
 #                                                   eval_program, sim_simulate_cli): ~6 min less
-#   FASTLO_ASAN_REPEATS=on scripts/ci_sanitize.sh   also run the five long drives that repeat
+#   FASTLO_ASAN_REPEATS=on scripts/ci_sanitize.sh   also run the six long drives that repeat
 #                                                   code another test already runs (see below)
 #
 # Every test target is built and run, and so are the example programs the program tests drive
