@@ -52,6 +52,58 @@ TEST_CASE("SurfelMap fits planes exactly and marks clutter non-planar", "[surfel
   CHECK_FALSE(blob.match(Vec3f(0.7f, 0.7f, 0.7f), m));
 }
 
+TEST_CASE("SurfelMap: a match cache gives the answers of a fresh match", "[surfel]") {
+  static_assert(correspondence::has_match_cache_v<correspondence::SurfelMap>);
+  SceneOptions o;
+  o.seed = 4;
+  o.clutter_ratio = 0.2;
+  const Cloud world = make_scene(o);
+  correspondence::SurfelMap map;
+  map.insert(world, Vec3d::Zero());
+  // Source points queried as the solver queries them: once per iteration, each time moved a
+  // little (and now and then by more than a cell), each with its own cache.
+  fastlo_test::Rng rng(9);
+  std::vector<Vec3f> q(3000);
+  for (std::size_t i = 0; i < q.size(); ++i)
+    q[i] = world[(i * 7919) % world.size()] +
+           Vec3f(static_cast<float>(rng.uniform(-0.3, 0.3)),
+                 static_cast<float>(rng.uniform(-0.3, 0.3)),
+                 static_cast<float>(rng.uniform(-0.3, 0.3)));
+  std::vector<correspondence::SurfelMap::MatchCache> cache(q.size());
+  int hits = 0, same_cell = 0, same_faces = 0;
+  for (int it = 0; it < 6; ++it) {
+    for (std::size_t i = 0; i < q.size(); ++i) {
+      const double step = (i % 7 == 0) ? 2.0 : 0.04;
+      q[i] += Vec3f(static_cast<float>(rng.uniform(-step, step)),
+                    static_cast<float>(rng.uniform(-step, step)),
+                    static_cast<float>(rng.uniform(-step, step)));
+      const auto before = cache[i];
+      PlaneMatch fresh, cached;
+      const bool rf = map.match(q[i], fresh);
+      const bool rc = map.match(q[i], cached, cache[i]);
+      REQUIRE(rf == rc);
+      if (it > 0) {
+        same_cell += before.key == cache[i].key ? 1 : 0;
+        same_faces += before.key == cache[i].key && before.faces == cache[i].faces &&
+                              before.faces != correspondence::SurfelMap::MatchCache::kNoFaces
+                          ? 1
+                          : 0;
+      }
+      if (!rf) continue;
+      ++hits;
+      REQUIRE(fresh.normal == cached.normal);
+      REQUIRE(fresh.offset == cached.offset);
+      REQUIRE(fresh.quality == cached.quality);
+      REQUIRE(fresh.planar == cached.planar);
+    }
+  }
+  const int later = 5 * static_cast<int>(q.size());
+  CHECK(hits > 6000);
+  CHECK(same_cell > later / 2);   // the cache is used: most points stay in their cell ...
+  CHECK(same_cell < later);       // ... and some leave it
+  CHECK(same_faces > later / 10); // neighbours answered from the cache too
+}
+
 TEST_CASE("SurfelMap prunes far tiles and keeps near ones", "[surfel]") {
   correspondence::SurfelMap::Config cfg;
   cfg.max_range = 50.0;

@@ -14,7 +14,8 @@
 ///
 /// match(q) hashes q's own level-1 cell and, when q lies within `neighbor_margin` of a cell face,
 /// the cell across that face, and returns the planar surfel with the smallest residual: no
-/// search, at most four probes, no allocation.
+/// search, at most four probes, no allocation. A per-point MatchCache lets the solver's later
+/// iterations skip the probes.
 ///
 /// The level-0 and level-1 tables are our own (detail::VoxelHashMap) so that a keyframe insert
 /// can prefetch the voxels of the blocks a few places ahead, and a refit the cells it is about
@@ -72,7 +73,8 @@ struct SurfelMapConfig {
   double max_flatness = 0.1;
   /// Prune cells farther than this from the sensor (metres).
   double max_range = 100.0;
-  /// Probe the neighbouring cell when the query is within this distance of a face (metres).
+  /// Probe the neighbouring cell when the query is within this distance of a face (metres);
+  /// a neighbour's plane answers only when it passes within this distance of the query.
   double neighbor_margin = 0.3;
   /// A residual below this from the own cell is accepted without probing neighbours.
   double accept_residual = 0.05;
@@ -194,8 +196,36 @@ class SurfelMap {
     prune(sensor_origin);
   }
 
+  /// The planes match() may read for one source point, copied out of the map (see
+  /// correspondence/concept.hpp): its own cell's and, once probed, those of the neighbouring
+  /// cells across the faces it lies near. While the query stays in the same cell and near the
+  /// same faces, match() reads only this cache, no hash slot: after the first Gauss-Newton
+  /// iteration most points have not moved that far. The answer is match()'s without a cache,
+  /// bit for bit: the same planes, tested in the same order. Valid while the map is not changed.
+  struct MatchCache {
+    struct Plane {
+      float normal[3] = {0.0f, 0.0f, 1.0f};
+      float quality = 0.0f;
+      double offset = 0.0;
+      bool planar = false;  // neither planar nor weak: no cell, or one that never answers
+      bool weak = false;
+    };
+    static constexpr std::uint8_t kNoFaces = 0xff;  // nb holds nothing yet
+    std::uint64_t key = kNoVoxelKey;  // the own cell's (none yet: kNoVoxelKey)
+    std::uint8_t faces = kNoFaces;    // the neighbours in nb: 2 bits an axis (0 none, 1 -, 2 +)
+    Plane own;
+    Plane nb[3];  // x, y, z
+  };
+
   /// The best planar surfel near q, or false.
   bool match(const Vec3f& qf, PlaneMatch& out) const {
+    MatchCache cache;
+    return match(qf, out, cache);
+  }
+
+  /// match(q, out), reading the planes from `cache` where it holds them (and filling it).
+  bool match(const Vec3f& qf, PlaneMatch& out, MatchCache& cache) const {
+    using Plane = MatchCache::Plane;
     const Vec3d q = qf.cast<double>();
     const double sx = q.x() * inv_cell_, sy = q.y() * inv_cell_, sz = q.z() * inv_cell_;
     const double fx = std::floor(sx), fy = std::floor(sy), fz = std::floor(sz);
@@ -203,20 +233,38 @@ class SurfelMap {
       return false;
     const std::int32_t kx = static_cast<std::int32_t>(fx), ky = static_cast<std::int32_t>(fy),
                        kz = static_cast<std::int32_t>(fz);
-    double best = std::numeric_limits<double>::infinity(), best_weak = best;
-    const Surfel* best_s = nullptr;
-    const Surfel* weak_s = nullptr;
-    // A neighbour's plane only counts when it passes within the margin of q: a floor cell next
-    // to a wall must not claim points on the wall. Weak planes answer only when no planar
-    // surfel does.
-    auto probe = [&](std::int32_t x, std::int32_t y, std::int32_t z, double limit) {
+    // The plane of cell (x, y, z) as the cache keeps it.
+    auto load = [&](std::int32_t x, std::int32_t y, std::int32_t z, Plane& p) {
+      p = Plane{};
       if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
         return;
       const Cell* cell = cells_.find(pack_key_unchecked(x, y, z));
       if (!cell) return;
       const Surfel& s = cell->surfel;
+      p.normal[0] = s.normal.x();
+      p.normal[1] = s.normal.y();
+      p.normal[2] = s.normal.z();
+      p.quality = s.quality;
+      p.offset = s.offset;
+      p.planar = s.planar;
+      p.weak = s.weak;
+    };
+    const std::uint64_t key = pack_key_unchecked(kx, ky, kz);
+    if (cache.key != key) {
+      cache.key = key;
+      cache.faces = MatchCache::kNoFaces;
+      load(kx, ky, kz, cache.own);
+    }
+    double best = std::numeric_limits<double>::infinity(), best_weak = best;
+    const Plane* best_s = nullptr;
+    const Plane* weak_s = nullptr;
+    // A neighbour's plane only counts when it passes within the margin of q: a floor cell next
+    // to a wall must not claim points on the wall. Weak planes answer only when no planar
+    // surfel does.
+    auto probe = [&](const Plane& s, double limit) {
       if (!s.planar && !s.weak) return;
-      const double r = std::abs(s.normal.cast<double>().dot(q) + s.offset);
+      const double r =
+          std::abs(Eigen::Map<const Eigen::Vector3f>(s.normal).cast<double>().dot(q) + s.offset);
       if (r > limit) return;
       if (s.planar) {
         if (r < best) {
@@ -228,20 +276,26 @@ class SurfelMap {
         weak_s = &s;
       }
     };
-    probe(kx, ky, kz, std::numeric_limits<double>::infinity());
+    probe(cache.own, std::numeric_limits<double>::infinity());
     if (!(best_s && best <= cfg_.accept_residual)) {
-      const double ux = sx - fx, uy = sy - fy, uz = sz - fz;
       const double m = margin_frac_, lim = cfg_.neighbor_margin;
-      if (ux < m) probe(kx - 1, ky, kz, lim);
-      else if (ux > 1.0 - m) probe(kx + 1, ky, kz, lim);
-      if (uy < m) probe(kx, ky - 1, kz, lim);
-      else if (uy > 1.0 - m) probe(kx, ky + 1, kz, lim);
-      if (uz < m) probe(kx, ky, kz - 1, lim);
-      else if (uz > 1.0 - m) probe(kx, ky, kz + 1, lim);
+      auto side = [m](double u) -> unsigned { return u < m ? 1u : (u > 1.0 - m ? 2u : 0u); };
+      const unsigned ax = side(sx - fx), ay = side(sy - fy), az = side(sz - fz);
+      const std::uint8_t faces = static_cast<std::uint8_t>(ax | (ay << 2) | (az << 4));
+      if (cache.faces != faces) {
+        cache.faces = faces;
+        auto step = [](unsigned a) { return a == 1u ? -1 : (a == 2u ? 1 : 0); };
+        if (ax) load(kx + step(ax), ky, kz, cache.nb[0]);
+        if (ay) load(kx, ky + step(ay), kz, cache.nb[1]);
+        if (az) load(kx, ky, kz + step(az), cache.nb[2]);
+      }
+      if (ax) probe(cache.nb[0], lim);
+      if (ay) probe(cache.nb[1], lim);
+      if (az) probe(cache.nb[2], lim);
     }
     if (!best_s) best_s = weak_s;
     if (!best_s) return false;
-    out.normal = best_s->normal.cast<double>();
+    out.normal = Eigen::Map<const Eigen::Vector3f>(best_s->normal).cast<double>();
     out.offset = best_s->offset;
     out.quality = best_s->quality;
     out.planar = best_s->planar;
