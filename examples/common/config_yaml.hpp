@@ -319,6 +319,7 @@ void visit_config(V& v, ProgramConfig& c) {
     v.real("max_flatness", m.max_flatness, positive());
     v.real("max_range", m.max_range, positive());
     v.real("neighbor_margin", m.neighbor_margin, non_negative());
+    v.real("nonplanar_weight", m.nonplanar_weight, closed(0.0, 1.0));
     v.real("accept_residual", m.accept_residual, non_negative());
     v.flag("neighborhood_fallback", m.neighborhood_fallback);
     v.real("tile_size", m.tile_size, positive());

@@ -92,7 +92,11 @@ surfel_map:             # used with correspondence: surfel
   max_thickness: 0.08   # sqrt(l0): plane thickness limit [m] (> 0)
   max_flatness: 0.1     # sqrt(l0 / l1): rejects cells straddling an edge [-] (> 0)
   max_range: 100        # cells farther than this from the sensor are pruned [m] (> 0)
-  neighbor_margin: 0.3  # probe the neighbouring cell within this of a cell face [m] (>= 0)
+  neighbor_margin: 0.3  # probe the neighbouring cell within this of a cell face; its plane must
+                        # pass within this of the point [m] (>= 0)
+  nonplanar_weight: 0.25  # a point whose own cell has no planar surfel probes the nearer
+                        # neighbour on every axis, however far from the face; planes found beyond
+                        # neighbor_margin count with quality x this; 0 = off [-] (0 .. 1)
   accept_residual: 0.05 # own-cell residual below this is accepted without probing [m] (>= 0)
   neighborhood_fallback: true  # cells too sparse for a plane use their 3x3x3 neighbourhood's
                                # plane (true | false)

@@ -135,11 +135,11 @@ TEST_CASE("fastlo_kitti on real6: both policies track ~0.7 m a scan and agree wi
   check_real6_both_policies(bin, seq, cfg, "no_vc");
 }
 
-// Known problem (reported): with KITTI's 0.205 deg vertical correction the surfel policy's
-// fifth step is 0.780 m and it differs from the KD-tree policy's by ~4 cm. Kept strict and
-// visible; [!mayfail] so it does not block the suite until the odometry side is looked at.
+// With KITTI's 0.205 deg vertical correction the surfel policy's steps differed from the KD-tree
+// policy's by up to 3.7 cm (its fifth step 0.780 m) until points in cells without a planar
+// surfel took their neighbours' planes (SurfelMapConfig::nonplanar_weight): now 2.7 cm.
 TEST_CASE("fastlo_kitti on real6 with the shipped kitti.yaml (vertical correction 0.205 deg)",
-          "[programs][kitti][real][!mayfail]") {
+          "[programs][kitti][real]") {
   FASTLO_REQUIRE_PROGRAM(bin, "fastlo_kitti");
   FASTLO_REQUIRE_DATA(seq, "kitti/real6");
   check_real6_both_policies(bin, seq, fs::path(FASTLO_SOURCE_DIR) / "examples/config/kitti.yaml",
@@ -215,10 +215,11 @@ TEST_CASE("fastlo_kitti --loop-closure on a simulated drive that revisits its st
   INFO("fastlo_simulate: " << r.out << r.err);
   REQUIRE(r.exit_code == 0);
   // No vertical correction (the simulator has no KITTI bias); the odometry map cropped at 40 m
-  // so that the odometry drifts a little (~6 mm ATE, ~2.6 cm at the end); strict descriptor
-  // thresholds so that few candidates cost an ICP (run time).
+  // and without the extrapolated neighbour planes so that the odometry drifts a little (~6 mm
+  // ATE, ~2.6 cm at the end; with them 4.0 mm, which the loops cannot better by 40 %); strict
+  // descriptor thresholds so that few candidates cost an ICP (run time).
   std::ofstream(dir / "loop.yaml") << "reader:\n  vertical_correction_deg: 0\n"
-                                      "surfel_map:\n  max_range: 40\n"
+                                      "surfel_map:\n  max_range: 40\n  nonplanar_weight: 0\n"
                                       "loop_closure:\n"
                                       "  scancontext:\n    accept_distance: 0.2\n"
                                       "  iris:\n    accept_distance: 0.2\n";

@@ -92,6 +92,7 @@ surfel_map:
   max_flatness: 0.12
   max_range: 90
   neighbor_margin: 0.2
+  nonplanar_weight: 0.4
   accept_residual: 0.04
   neighborhood_fallback: false
   tile_size: 20
@@ -231,6 +232,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   CHECK(s.max_flatness == 0.12);
   CHECK(s.max_range == 90.0);
   CHECK(s.neighbor_margin == 0.2);
+  CHECK(s.nonplanar_weight == 0.4);
   CHECK(s.accept_residual == 0.04);
   CHECK(s.neighborhood_fallback == false);
   CHECK(s.tile_size == 20.0);
@@ -296,7 +298,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   std::vector<std::string> keys;
   leaf_keys(YAML::Load(kAllKeys), "", keys);
   CHECK(keys == app::config_keys());
-  CHECK(app::config_keys().size() == 96u);
+  CHECK(app::config_keys().size() == 97u);
 }
 
 TEST_CASE("config: dump_config and parse_config are inverse", "[config]") {

@@ -52,6 +52,56 @@ TEST_CASE("SurfelMap fits planes exactly and marks clutter non-planar", "[surfel
   CHECK_FALSE(blob.match(Vec3f(0.7f, 0.7f, 0.7f), m));
 }
 
+TEST_CASE("SurfelMap: a point in a cell without a plane finds the next cell's (nonplanar_weight)",
+          "[surfel]") {
+  // Cells are 1.5 m (0.5 m voxels, factor 3). Cell x in [0, 1.5) holds a floor at z = 0.1; the
+  // next one, x in [1.5, 3), an isotropic blob: occupied, not planar. The query lies in the
+  // blob's cell, 0.7 m from the face they share (beyond neighbor_margin, 0.3 m), 0.1 m above
+  // the floor's plane.
+  Cloud pts;
+  for (int i = 0; i < 29; ++i)
+    for (int j = 0; j < 29; ++j) pts.emplace_back(0.05f + 0.05f * i, 0.05f + 0.05f * j, 0.1f);
+  fastlo_test::Rng rng(11);
+  for (int i = 0; i < 3000; ++i)
+    pts.emplace_back(static_cast<float>(rng.uniform(1.6, 2.9)),
+                     static_cast<float>(rng.uniform(0.1, 1.4)),
+                     static_cast<float>(rng.uniform(0.1, 1.4)));
+  const Vec3f q(2.2f, 0.7f, 0.2f);
+  for (const double bad : {-0.1, 1.5, std::nan("")}) {
+    correspondence::SurfelMap::Config cfg;
+    cfg.nonplanar_weight = bad;
+    CHECK_THROWS_WITH(correspondence::SurfelMap(cfg), Catch::Contains("nonplanar_weight"));
+  }
+  for (const double weight : {0.0, 0.25, 1.0}) {
+    correspondence::SurfelMap::Config cfg;
+    cfg.nonplanar_weight = weight;
+    correspondence::SurfelMap map(cfg);
+    map.insert(pts, Vec3d::Zero());
+    PlaneFit fit;
+    bool planar = true;
+    REQUIRE(map.surfel_at(q.cast<double>(), fit, planar));
+    REQUIRE_FALSE(planar);  // the blob's cell
+    PlaneMatch own;
+    REQUIRE(map.match(Vec3f(0.7f, 0.7f, 0.2f), own));  // inside the floor's cell
+    REQUIRE(own.quality > 0.5);
+    PlaneMatch m;
+    const bool found = map.match(q, m);
+    CHECK(found == (weight > 0.0));
+    if (found) {
+      CHECK(m.normal == own.normal);
+      CHECK(m.offset == own.offset);
+      CHECK(std::abs(m.residual(q.cast<double>())) == Approx(0.1).margin(1e-5));
+      CHECK(m.quality == own.quality * weight);  // extrapolated: weighted
+      // Within neighbor_margin of the face the neighbour's plane counts in full, as for any
+      // point.
+      REQUIRE(map.match(Vec3f(1.6f, 0.7f, 0.2f), m));
+      CHECK(m.quality == own.quality);
+      // A plane answers only within neighbor_margin of the query.
+      CHECK_FALSE(map.match(Vec3f(2.2f, 0.7f, 0.45f), m));
+    }
+  }
+}
+
 TEST_CASE("SurfelMap: a match cache gives the answers of a fresh match", "[surfel]") {
   static_assert(correspondence::has_match_cache_v<correspondence::SurfelMap>);
   SceneOptions o;

@@ -12,10 +12,10 @@
 /// the child count changed. Cells that fail the planarity test stay in the map, marked, so that
 /// they can become planar later and so that lookups know the space is occupied.
 ///
-/// match(q) hashes q's own level-1 cell and, when q lies within `neighbor_margin` of a cell face,
-/// the cell across that face, and returns the planar surfel with the smallest residual: no
-/// search, at most four probes, no allocation. A per-point MatchCache lets the solver's later
-/// iterations skip the probes.
+/// match(q) hashes q's own level-1 cell and, when q lies within `neighbor_margin` of a cell face
+/// (or its own cell holds no planar surfel: `nonplanar_weight`), the cell across that face, and
+/// returns the planar surfel with the smallest residual: no search, at most four probes, no
+/// allocation. A per-point MatchCache lets the solver's later iterations skip the probes.
 ///
 /// The level-0 and level-1 tables are our own (detail::VoxelHashMap) so that a keyframe insert
 /// can prefetch the voxels of the blocks a few places ahead, and a refit the cells it is about
@@ -76,6 +76,15 @@ struct SurfelMapConfig {
   /// Probe the neighbouring cell when the query is within this distance of a face (metres);
   /// a neighbour's plane answers only when it passes within this distance of the query.
   double neighbor_margin = 0.3;
+  /// A query whose own cell holds no planar surfel (a thick or curved cell, an edge, a cell too
+  /// sparse, no cell) also probes the nearer neighbour on each of the three axes however far
+  /// it lies from their faces, still taking a plane only within neighbor_margin: it finds the
+  /// wall next to an edge cell. A plane found that way, beyond neighbor_margin of its face, is
+  /// extrapolated, so it answers with its quality times this weight. 0 = no such probe.
+  /// At full weight (1) the simulated drives' rotation drift grew 15-45 %; at 0.25 t_err drops
+  /// 10-22 % and r_err too, and real6's surfel steps come 1.2 cm rms closer to a dense
+  /// reference run (docs/benchmarks.md).
+  double nonplanar_weight = 0.25;
   /// A residual below this from the own cell is accepted without probing neighbours.
   double accept_residual = 0.05;
   /// Cells whose own points cannot fix a plane (too few, or on one scan line) take the plane of
@@ -142,6 +151,8 @@ class SurfelMap {
     if (!(cfg_.voxel_size > 0.0) || cfg_.cell_factor < 1 || cfg_.max_points_per_voxel < 1 ||
         !(cfg_.tile_size > 0.0) || !(cfg_.max_range > 0.0))
       throw std::invalid_argument("fastlo::SurfelMap: invalid Config (sizes must be positive)");
+    if (!(cfg_.nonplanar_weight >= 0.0 && cfg_.nonplanar_weight <= 1.0))
+      throw std::invalid_argument("fastlo::SurfelMap: nonplanar_weight must lie in [0, 1]");
     inv_v0_ = 1.0 / cfg_.voxel_size;
     cell_size_ = cfg_.voxel_size * cfg_.cell_factor;
     inv_cell_ = 1.0 / cell_size_;
@@ -277,10 +288,17 @@ class SurfelMap {
       }
     };
     probe(cache.own, std::numeric_limits<double>::infinity());
+    bool extrapolated = false;  // the best plane is a neighbour's, beyond the margin of its face
     if (!(best_s && best <= cfg_.accept_residual)) {
-      const double m = margin_frac_, lim = cfg_.neighbor_margin;
+      // A query without a planar surfel of its own probes the nearer neighbour on every axis
+      // however deep inside its cell it lies (nonplanar_weight > 0), else only across the faces
+      // within neighbor_margin.
+      const double m0 = margin_frac_;
+      const double m = !best_s && cfg_.nonplanar_weight > 0.0 ? 0.5 : m0;
+      const double lim = cfg_.neighbor_margin;
       auto side = [m](double u) -> unsigned { return u < m ? 1u : (u > 1.0 - m ? 2u : 0u); };
-      const unsigned ax = side(sx - fx), ay = side(sy - fy), az = side(sz - fz);
+      const double ux = sx - fx, uy = sy - fy, uz = sz - fz;
+      const unsigned ax = side(ux), ay = side(uy), az = side(uz);
       const std::uint8_t faces = static_cast<std::uint8_t>(ax | (ay << 2) | (az << 4));
       if (cache.faces != faces) {
         cache.faces = faces;
@@ -289,15 +307,21 @@ class SurfelMap {
         if (ay) load(kx, ky + step(ay), kz, cache.nb[1]);
         if (az) load(kx, ky, kz + step(az), cache.nb[2]);
       }
-      if (ax) probe(cache.nb[0], lim);
-      if (ay) probe(cache.nb[1], lim);
-      if (az) probe(cache.nb[2], lim);
+      auto probe_nb = [&](const Plane& p, double u) {
+        const Plane* before = best_s;
+        probe(p, lim);
+        if (best_s != before) extrapolated = !(u < m0 || u > 1.0 - m0);
+      };
+      if (ax) probe_nb(cache.nb[0], ux);
+      if (ay) probe_nb(cache.nb[1], uy);
+      if (az) probe_nb(cache.nb[2], uz);
     }
     if (!best_s) best_s = weak_s;
     if (!best_s) return false;
     out.normal = Eigen::Map<const Eigen::Vector3f>(best_s->normal).cast<double>();
     out.offset = best_s->offset;
     out.quality = best_s->quality;
+    if (extrapolated) out.quality *= cfg_.nonplanar_weight;
     out.planar = best_s->planar;
     return true;
   }

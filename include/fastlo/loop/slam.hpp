@@ -43,13 +43,17 @@
 namespace fastlo {
 
 namespace detail {
-/// The verifier's map: planar surfels only. Its acceptance test (inlier ratio, RMS) is a
-/// hypothesis test calibrated on planar matches; weak planes (vegetation, rough ground) match
-/// about anything and let false loops through (measured on the simulated loop drive: 18 loops
-/// accepted, 60-80 m apart, with weak planes on).
+/// The verifier's map: planar surfels only, each answering only near its own cell. Its
+/// acceptance test (inlier ratio, RMS) is a hypothesis test calibrated on such matches; weak
+/// planes (vegetation, rough ground) match about anything and let false loops through
+/// (measured on the simulated loop drive: 18 loops accepted, 60-80 m apart, with weak planes
+/// on), and so do the neighbours' planes that points in non-planar cells reach with
+/// nonplanar_weight (at weight 1: 17 loops, two of them 60-65 m apart, on test_slam_loop's
+/// drive).
 inline correspondence::SurfelMapConfig loop_map_defaults() {
   correspondence::SurfelMapConfig c;
   c.weak_weight = 0.0;
+  c.nonplanar_weight = 0.0;
   return c;
 }
 /// ICP settings for loop verification: a wider first gate and more iterations than the
