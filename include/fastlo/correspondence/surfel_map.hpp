@@ -229,101 +229,11 @@ class SurfelMap {
   };
 
   /// The best planar surfel near q, or false.
-  bool match(const Vec3f& qf, PlaneMatch& out) const {
-    MatchCache cache;
-    return match(qf, out, cache);
-  }
+  bool match(const Vec3f& qf, PlaneMatch& out) const { return find_plane(qf, out, nullptr); }
 
   /// match(q, out), reading the planes from `cache` where it holds them (and filling it).
   bool match(const Vec3f& qf, PlaneMatch& out, MatchCache& cache) const {
-    using Plane = MatchCache::Plane;
-    const Vec3d q = qf.cast<double>();
-    const double sx = q.x() * inv_cell_, sy = q.y() * inv_cell_, sz = q.z() * inv_cell_;
-    const double fx = std::floor(sx), fy = std::floor(sy), fz = std::floor(sz);
-    if (!(scaled_coord_in_range(fx) && scaled_coord_in_range(fy) && scaled_coord_in_range(fz)))
-      return false;
-    const std::int32_t kx = static_cast<std::int32_t>(fx), ky = static_cast<std::int32_t>(fy),
-                       kz = static_cast<std::int32_t>(fz);
-    // The plane of cell (x, y, z) as the cache keeps it.
-    auto load = [&](std::int32_t x, std::int32_t y, std::int32_t z, Plane& p) {
-      p = Plane{};
-      if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
-        return;
-      const Cell* cell = cells_.find(pack_key_unchecked(x, y, z));
-      if (!cell) return;
-      const Surfel& s = cell->surfel;
-      p.normal[0] = s.normal.x();
-      p.normal[1] = s.normal.y();
-      p.normal[2] = s.normal.z();
-      p.quality = s.quality;
-      p.offset = s.offset;
-      p.planar = s.planar;
-      p.weak = s.weak;
-    };
-    const std::uint64_t key = pack_key_unchecked(kx, ky, kz);
-    if (cache.key != key) {
-      cache.key = key;
-      cache.faces = MatchCache::kNoFaces;
-      load(kx, ky, kz, cache.own);
-    }
-    double best = std::numeric_limits<double>::infinity(), best_weak = best;
-    const Plane* best_s = nullptr;
-    const Plane* weak_s = nullptr;
-    // A neighbour's plane only counts when it passes within the margin of q: a floor cell next
-    // to a wall must not claim points on the wall. Weak planes answer only when no planar
-    // surfel does.
-    auto probe = [&](const Plane& s, double limit) {
-      if (!s.planar && !s.weak) return;
-      const double r =
-          std::abs(Eigen::Map<const Eigen::Vector3f>(s.normal).cast<double>().dot(q) + s.offset);
-      if (r > limit) return;
-      if (s.planar) {
-        if (r < best) {
-          best = r;
-          best_s = &s;
-        }
-      } else if (r < best_weak) {
-        best_weak = r;
-        weak_s = &s;
-      }
-    };
-    probe(cache.own, std::numeric_limits<double>::infinity());
-    bool extrapolated = false;  // the best plane is a neighbour's, beyond the margin of its face
-    if (!(best_s && best <= cfg_.accept_residual)) {
-      // A query without a planar surfel of its own probes the nearer neighbour on every axis
-      // however deep inside its cell it lies (nonplanar_weight > 0), else only across the faces
-      // within neighbor_margin.
-      const double m0 = margin_frac_;
-      const double m = !best_s && cfg_.nonplanar_weight > 0.0 ? 0.5 : m0;
-      const double lim = cfg_.neighbor_margin;
-      auto side = [m](double u) -> unsigned { return u < m ? 1u : (u > 1.0 - m ? 2u : 0u); };
-      const double ux = sx - fx, uy = sy - fy, uz = sz - fz;
-      const unsigned ax = side(ux), ay = side(uy), az = side(uz);
-      const std::uint8_t faces = static_cast<std::uint8_t>(ax | (ay << 2) | (az << 4));
-      if (cache.faces != faces) {
-        cache.faces = faces;
-        auto step = [](unsigned a) { return a == 1u ? -1 : (a == 2u ? 1 : 0); };
-        if (ax) load(kx + step(ax), ky, kz, cache.nb[0]);
-        if (ay) load(kx, ky + step(ay), kz, cache.nb[1]);
-        if (az) load(kx, ky, kz + step(az), cache.nb[2]);
-      }
-      auto probe_nb = [&](const Plane& p, double u) {
-        const Plane* before = best_s;
-        probe(p, lim);
-        if (best_s != before) extrapolated = !(u < m0 || u > 1.0 - m0);
-      };
-      if (ax) probe_nb(cache.nb[0], ux);
-      if (ay) probe_nb(cache.nb[1], uy);
-      if (az) probe_nb(cache.nb[2], uz);
-    }
-    if (!best_s) best_s = weak_s;
-    if (!best_s) return false;
-    out.normal = Eigen::Map<const Eigen::Vector3f>(best_s->normal).cast<double>();
-    out.offset = best_s->offset;
-    out.quality = best_s->quality;
-    if (extrapolated) out.quality *= cfg_.nonplanar_weight;
-    out.planar = best_s->planar;
-    return true;
+    return find_plane(qf, out, &cache);
   }
 
   /// Number of occupied level-0 voxels.
@@ -366,6 +276,118 @@ class SurfelMap {
   }
 
  private:
+  /// match() without (cache null) or with a cache: the same planes, tested in the same order, so
+  /// the same answer. Without one the planes are read in place from the cell table.
+  bool find_plane(const Vec3f& qf, PlaneMatch& out, MatchCache* cache) const {
+    using Plane = MatchCache::Plane;
+    const Vec3d q = qf.cast<double>();
+    const double sx = q.x() * inv_cell_, sy = q.y() * inv_cell_, sz = q.z() * inv_cell_;
+    const double fx = std::floor(sx), fy = std::floor(sy), fz = std::floor(sz);
+    if (!(scaled_coord_in_range(fx) && scaled_coord_in_range(fy) && scaled_coord_in_range(fz)))
+      return false;
+    const std::int32_t kx = static_cast<std::int32_t>(fx), ky = static_cast<std::int32_t>(fy),
+                       kz = static_cast<std::int32_t>(fz);
+    auto surfel_of = [&](std::int32_t x, std::int32_t y, std::int32_t z) -> const Surfel* {
+      if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
+        return nullptr;
+      const Cell* cell = cells_.find(pack_key_unchecked(x, y, z));
+      return cell ? &cell->surfel : nullptr;
+    };
+    // The cache's copy of a cell's plane (a cell that is absent answers nothing).
+    auto load = [&](std::int32_t x, std::int32_t y, std::int32_t z, Plane& p) {
+      p = Plane{};
+      if (const Surfel* s = surfel_of(x, y, z)) {
+        p.normal[0] = s->normal.x();
+        p.normal[1] = s->normal.y();
+        p.normal[2] = s->normal.z();
+        p.quality = s->quality;
+        p.offset = s->offset;
+        p.planar = s->planar;
+        p.weak = s->weak;
+      }
+    };
+    // The best candidates so far, planar and weak.
+    struct Pick {
+      const float* normal = nullptr;
+      double offset = 0.0;
+      float quality = 0.0f;
+      double r = std::numeric_limits<double>::infinity();
+    };
+    Pick best, weak;
+    // A neighbour's plane only counts when it passes within the margin of q: a floor cell next
+    // to a wall must not claim points on the wall. Weak planes answer only when no planar
+    // surfel does. Returns whether s became the best planar candidate.
+    auto probe = [&](const float* normal, double offset, float quality, bool planar, bool is_weak,
+                     double limit) {
+      if (!planar && !is_weak) return false;
+      const double r =
+          std::abs(Eigen::Map<const Eigen::Vector3f>(normal).cast<double>().dot(q) + offset);
+      if (r > limit) return false;
+      Pick& p = planar ? best : weak;
+      if (!(r < p.r)) return false;
+      p = Pick{normal, offset, quality, r};
+      return planar;
+    };
+    auto probe_plane = [&](const Plane& p, double limit) {
+      return probe(p.normal, p.offset, p.quality, p.planar, p.weak, limit);
+    };
+    auto probe_surfel = [&](const Surfel* s, double limit) {
+      return s && probe(s->normal.data(), s->offset, s->quality, s->planar, s->weak, limit);
+    };
+    const std::uint64_t key = pack_key_unchecked(kx, ky, kz);
+    if (cache) {
+      if (cache->key != key) {
+        cache->key = key;
+        cache->faces = MatchCache::kNoFaces;
+        load(kx, ky, kz, cache->own);
+      }
+      probe_plane(cache->own, std::numeric_limits<double>::infinity());
+    } else {
+      probe_surfel(surfel_of(kx, ky, kz), std::numeric_limits<double>::infinity());
+    }
+    bool extrapolated = false;  // the best plane is a neighbour's, beyond the margin of its face
+    if (!(best.normal && best.r <= cfg_.accept_residual)) {
+      // A query without a planar surfel of its own probes the nearer neighbour on every axis
+      // however deep inside its cell it lies (nonplanar_weight > 0), else only across the faces
+      // within neighbor_margin.
+      const double m0 = margin_frac_;
+      const double m = !best.normal && cfg_.nonplanar_weight > 0.0 ? 0.5 : m0;
+      const double lim = cfg_.neighbor_margin;
+      auto side = [m](double u) -> unsigned { return u < m ? 1u : (u > 1.0 - m ? 2u : 0u); };
+      const double u[3] = {sx - fx, sy - fy, sz - fz};
+      const unsigned a[3] = {side(u[0]), side(u[1]), side(u[2])};
+      auto step = [](unsigned s) { return s == 1u ? -1 : (s == 2u ? 1 : 0); };
+      if (cache) {
+        const std::uint8_t faces = static_cast<std::uint8_t>(a[0] | (a[1] << 2) | (a[2] << 4));
+        if (cache->faces != faces) {
+          cache->faces = faces;
+          if (a[0]) load(kx + step(a[0]), ky, kz, cache->nb[0]);
+          if (a[1]) load(kx, ky + step(a[1]), kz, cache->nb[1]);
+          if (a[2]) load(kx, ky, kz + step(a[2]), cache->nb[2]);
+        }
+      }
+      for (int d = 0; d < 3; ++d) {
+        if (!a[d]) continue;
+        const bool took =
+            cache ? probe_plane(cache->nb[d], lim)
+                  : probe_surfel(surfel_of(kx + (d == 0 ? step(a[d]) : 0),
+                                           ky + (d == 1 ? step(a[d]) : 0),
+                                           kz + (d == 2 ? step(a[d]) : 0)),
+                                 lim);
+        if (took) extrapolated = !(u[d] < m0 || u[d] > 1.0 - m0);
+      }
+    }
+    const bool planar = best.normal != nullptr;
+    const Pick& p = planar ? best : weak;
+    if (!p.normal) return false;
+    out.normal = Eigen::Map<const Eigen::Vector3f>(p.normal).cast<double>();
+    out.offset = p.offset;
+    out.quality = p.quality;
+    if (extrapolated) out.quality *= cfg_.nonplanar_weight;
+    out.planar = planar;
+    return true;
+  }
+
   using Surfel = detail::surfel::Surfel;
   using Cell = detail::surfel::Cell;
   using CellStats = detail::surfel::CellStats;
