@@ -458,11 +458,12 @@ void static_sensor() {
                                  << drift_t << " m, " << drift_r << " deg; frames not tracked "
                                  << not_tracked);
   CHECK(not_tracked == 0);
-  // Measured (GCC 12 -O3 / clang 14 -O1): bias 0.94 / 2.2 mm (surfel), 1.6 / 2.0 mm (KD-tree);
-  // drift after frame 1 0.05 / 0.01 mm (surfel), 1e-12 m (KD-tree).
+  // Measured (GCC 12 -O3 / clang 14 -O1): bias 0.75 / 2.35 mm (surfel), 1.7 / 2.0 mm (KD-tree);
+  // drift after frame 1 0 / 0.10 mm (surfel; 0.05 / 0.01 mm before nonplanar_weight, whose
+  // probe side flips at a cell's middle), 1e-12 m (KD-tree). The issue asks < 1 mm.
   CHECK(bias_t < 3e-3);
   CHECK(bias_r < 0.01);
-  CHECK(drift_t < 1e-4);
+  CHECK(drift_t < 5e-4);
   CHECK(drift_r < 1e-3);
   for (const SE3d& T : poses) REQUIRE(T.matrix().allFinite());
 }
