@@ -82,8 +82,8 @@ struct SurfelMapConfig {
   /// wall next to an edge cell. A plane found that way, beyond neighbor_margin of its face, is
   /// extrapolated, so it answers with its quality times this weight. 0 = no such probe.
   /// At full weight (1) the simulated drives' rotation drift grew 15-45 %; at 0.25 t_err drops
-  /// 10-22 % and r_err too, and real6's surfel steps come 1.2 cm rms closer to a dense
-  /// reference run (docs/benchmarks.md).
+  /// 10-22 % and r_err too, and real6's surfel steps come closer to a dense reference run
+  /// (3.43 -> 2.92 cm rms; docs/benchmarks.md).
   double nonplanar_weight = 0.25;
   /// A residual below this from the own cell is accepted without probing neighbours.
   double accept_residual = 0.05;
