@@ -294,9 +294,9 @@ class SurfelMap {
       return cell ? &cell->surfel : nullptr;
     };
     // The cache's copy of a cell's plane (a cell that is absent answers nothing).
-    auto load = [&](std::int32_t x, std::int32_t y, std::int32_t z, Plane& p) {
+    auto load = [](const Surfel* s, Plane& p) {
       p = Plane{};
-      if (const Surfel* s = surfel_of(x, y, z)) {
+      if (s) {
         p.normal[0] = s->normal.x();
         p.normal[1] = s->normal.y();
         p.normal[2] = s->normal.z();
@@ -316,7 +316,7 @@ class SurfelMap {
     Pick best, weak;
     // A neighbour's plane only counts when it passes within the margin of q: a floor cell next
     // to a wall must not claim points on the wall. Weak planes answer only when no planar
-    // surfel does. Returns whether s became the best planar candidate.
+    // surfel does. Returns whether the plane became the best planar candidate.
     auto probe = [&](const float* normal, double offset, float quality, bool planar, bool is_weak,
                      double limit) {
       if (!planar && !is_weak) return false;
@@ -339,7 +339,7 @@ class SurfelMap {
       if (cache->key != key) {
         cache->key = key;
         cache->faces = MatchCache::kNoFaces;
-        load(kx, ky, kz, cache->own);
+        load(surfel_of(kx, ky, kz), cache->own);
       }
       probe_plane(cache->own, std::numeric_limits<double>::infinity());
     } else {
@@ -356,24 +356,24 @@ class SurfelMap {
       auto side = [m](double u) -> unsigned { return u < m ? 1u : (u > 1.0 - m ? 2u : 0u); };
       const double u[3] = {sx - fx, sy - fy, sz - fz};
       const unsigned a[3] = {side(u[0]), side(u[1]), side(u[2])};
-      auto step = [](unsigned s) { return s == 1u ? -1 : (s == 2u ? 1 : 0); };
+      // The surfel of the neighbour across axis d's chosen face.
+      auto neighbour = [&](int d) {
+        std::int32_t c[3] = {kx, ky, kz};
+        c[d] += a[d] == 1u ? -1 : 1;
+        return surfel_of(c[0], c[1], c[2]);
+      };
       if (cache) {
         const std::uint8_t faces = static_cast<std::uint8_t>(a[0] | (a[1] << 2) | (a[2] << 4));
         if (cache->faces != faces) {
           cache->faces = faces;
-          if (a[0]) load(kx + step(a[0]), ky, kz, cache->nb[0]);
-          if (a[1]) load(kx, ky + step(a[1]), kz, cache->nb[1]);
-          if (a[2]) load(kx, ky, kz + step(a[2]), cache->nb[2]);
+          for (int d = 0; d < 3; ++d)
+            if (a[d]) load(neighbour(d), cache->nb[d]);
         }
       }
       for (int d = 0; d < 3; ++d) {
         if (!a[d]) continue;
         const bool took =
-            cache ? probe_plane(cache->nb[d], lim)
-                  : probe_surfel(surfel_of(kx + (d == 0 ? step(a[d]) : 0),
-                                           ky + (d == 1 ? step(a[d]) : 0),
-                                           kz + (d == 2 ? step(a[d]) : 0)),
-                                 lim);
+            cache ? probe_plane(cache->nb[d], lim) : probe_surfel(neighbour(d), lim);
         if (took) extrapolated = !(u[d] < m0 || u[d] > 1.0 - m0);
       }
     }
