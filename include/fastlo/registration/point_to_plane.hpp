@@ -79,12 +79,15 @@ struct SequentialReduction {
 };
 
 namespace detail {
-/// Upper triangle of J^T W J (21), J^T W r (6), cost, weight sum, count and lever-arm sum.
+/// J^T W J, J^T W r, cost, weight sum, count and lever-arm sum. The 6x6 sums are kept as full
+/// row-major matrices although only the upper triangle is read: a full row of six is two
+/// vector FMAs, the triangle's 21 entries 21 scalar ones. Entry (a, b), a <= b, receives exactly
+/// the triangle's terms, (w J_a) J_b, in point order.
 struct NormalEquations {
-  std::array<double, 21> h{};
+  alignas(32) std::array<double, 36> h{};
   // Unweighted J^T J of the planar matches: the geometry alone, for degeneracy (weak planes are
   // left out, so they never make a free direction look constrained).
-  std::array<double, 21> geo{};
+  alignas(32) std::array<double, 36> geo{};
   std::array<double, 6> g{};
   double cost = 0.0;
   double wsum = 0.0;
@@ -93,16 +96,14 @@ struct NormalEquations {
   std::size_t planar = 0;  // matches in geo
 
   inline void add(const double* J, double r, double w, double lever2, bool on_plane) {
-    int k = 0;
     for (int a = 0; a < 6; ++a) {
       const double wa = w * J[a];
-      for (int b = a; b < 6; ++b, ++k) h[k] += wa * J[b];
+      for (int b = 0; b < 6; ++b) h[6 * a + b] += wa * J[b];
       g[a] += wa * r;
     }
     if (on_plane) {
-      k = 0;
       for (int a = 0; a < 6; ++a)
-        for (int b = a; b < 6; ++b, ++k) geo[k] += J[a] * J[b];
+        for (int b = 0; b < 6; ++b) geo[6 * a + b] += J[a] * J[b];
     }
     cost += 0.5 * w * r * r;
     wsum += w;
@@ -111,8 +112,8 @@ struct NormalEquations {
     planar += on_plane ? 1 : 0;
   }
   void operator+=(const NormalEquations& o) {
-    for (int k = 0; k < 21; ++k) h[k] += o.h[k];
-    for (int k = 0; k < 21; ++k) geo[k] += o.geo[k];
+    for (int k = 0; k < 36; ++k) h[k] += o.h[k];
+    for (int k = 0; k < 36; ++k) geo[k] += o.geo[k];
     for (int k = 0; k < 6; ++k) g[k] += o.g[k];
     cost += o.cost;
     wsum += o.wsum;
@@ -120,14 +121,13 @@ struct NormalEquations {
     count += o.count;
     planar += o.planar;
   }
-  static Mat6d unpack(const std::array<double, 21>& u) {
+  /// The symmetric matrix of the upper triangle of u.
+  static Mat6d unpack(const std::array<double, 36>& u) {
     Mat6d H;
-    int k = 0;
     for (int a = 0; a < 6; ++a)
       for (int b = a; b < 6; ++b) {
-        H(a, b) = u[k];
-        H(b, a) = u[k];
-        ++k;
+        H(a, b) = u[6 * a + b];
+        H(b, a) = u[6 * a + b];
       }
     return H;
   }
@@ -174,9 +174,11 @@ class PointToPlaneIcp {
     const std::size_t nchunks = (n + chunk - 1) / chunk;
     partial_.resize(nchunks);
     residual_.resize(n);
-    qual_.resize(n);
     planar_.resize(n);
-    jac_.resize(n);
+    if constexpr (kernel::has_update_v<Kernel>) {
+      qual_.resize(n);
+      jac_.resize(n);
+    }
     // One match cache per source point, for maps that offer it (correspondence/concept.hpp):
     // iteration k + 1's search starts from what iteration k found for the same point.
     using Cache = MatchCacheOf<Map>;
@@ -197,19 +199,42 @@ class PointToPlaneIcp {
     double gate = cfg_.max_correspondence_distance;
     Vec3d t_prev2 = t;
     Mat3d R_prev2 = R;
+    // A kernel without an update hook weights a residual the same before and after it sees
+    // the iteration's residuals, so pass 2 (the weighted normal equations) runs inside pass 1,
+    // point by point in the same order, with no Jacobian stored and read back.
+    constexpr bool kFused = !kernel::has_update_v<Kernel>;
     for (int it = 0; it < cfg_.max_iterations; ++it) {
+      // Graduated non-convexity: while the gate is wider than its floor, the kernel's scale is
+      // widened by the same factor (it sees r / widen), so a redescending kernel far from the
+      // solution does not lock onto the few points that happen to be close. Once converged the
+      // gate is at its floor and the kernel is exactly the user's. Adaptive kernels (with an
+      // update hook) choose their own scale and see raw residuals.
+      double widen = 1.0;
+      if constexpr (kFused) {
+        if (cfg_.graduated && cfg_.min_correspondence_distance > 0.0)
+          widen = std::max(1.0, gate / cfg_.min_correspondence_distance);
+      }
       // Pass 1: correspondences, residuals and Jacobians at the current pose.
       red_.for_each_chunk(nchunks, [&](std::size_t c) {
+        detail::NormalEquations& p = partial_[c];
+        if constexpr (kFused) p = detail::NormalEquations{};
+        std::array<double, 6> own{};  // the fused path's Jacobian (chunks may run in parallel)
         const std::size_t e = std::min(n, (c + 1) * chunk);
         for (std::size_t i = c * chunk; i < e; ++i) {
           double r = 0.0, q = 0.0;  // q is stored even when there is no match
           bool planar = true;
-          residual_[i] = linearize(source[i], map, R, t, gate, jac_[i].data(), r, q, planar,
-                                   caches ? caches + i : nullptr)
-                             ? r
-                             : std::numeric_limits<double>::quiet_NaN();
-          qual_[i] = q;
+          double* J = kFused ? own.data() : jac_[i].data();
+          const bool found = linearize(source[i], map, R, t, gate, J, r, q, planar,
+                                       caches ? caches + i : nullptr);
+          residual_[i] = found ? r : std::numeric_limits<double>::quiet_NaN();
           planar_[i] = planar ? 1 : 0;
+          if constexpr (kFused) {
+            if (found)
+              p.add(J, r, weight(kernel, r, q, planar, widen),
+                    J[3] * J[3] + J[4] * J[4] + J[5] * J[5], planar);
+          } else {
+            qual_[i] = q;
+          }
         }
       });
       // The residual distribution (kernel update, next gate) is that of the planar matches:
@@ -217,31 +242,23 @@ class PointToPlaneIcp {
       abs_.clear();
       for (std::size_t i = 0; i < n; ++i)
         if (!std::isnan(residual_[i]) && planar_[i]) abs_.push_back(std::abs(residual_[i]));
-      kernel::maybe_update(kernel, abs_.data(), abs_.size(), it);
-      // Graduated non-convexity: while the gate is wider than its floor, the kernel's scale is
-      // widened by the same factor (it sees r / widen), so a redescending kernel far from the
-      // solution does not lock onto the few points that happen to be close. Once converged the
-      // gate is at its floor and the kernel is exactly the user's. Adaptive kernels (with an
-      // update hook) choose their own scale and see raw residuals.
-      double widen = 1.0;
-      if constexpr (!kernel::has_update_v<Kernel>) {
-        if (cfg_.graduated && cfg_.min_correspondence_distance > 0.0)
-          widen = std::max(1.0, gate / cfg_.min_correspondence_distance);
+      if constexpr (!kFused) {
+        kernel::maybe_update(kernel, abs_.data(), abs_.size(), it);
+        // Pass 2: weighted normal equations, per chunk.
+        red_.for_each_chunk(nchunks, [&](std::size_t c) {
+          detail::NormalEquations& p = partial_[c];
+          p = detail::NormalEquations{};
+          const std::size_t e = std::min(n, (c + 1) * chunk);
+          for (std::size_t i = c * chunk; i < e; ++i) {
+            const double r = residual_[i];
+            if (std::isnan(r)) continue;
+            const double* J = jac_[i].data();
+            const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
+            const bool planar = planar_[i] != 0;
+            p.add(J, r, weight(kernel, r, qual_[i], planar, widen), lever2, planar);
+          }
+        });
       }
-      // Pass 2: weighted normal equations, per chunk.
-      red_.for_each_chunk(nchunks, [&](std::size_t c) {
-        detail::NormalEquations& p = partial_[c];
-        p = detail::NormalEquations{};
-        const std::size_t e = std::min(n, (c + 1) * chunk);
-        for (std::size_t i = c * chunk; i < e; ++i) {
-          const double r = residual_[i];
-          if (std::isnan(r)) continue;
-          const double* J = jac_[i].data();
-          const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
-          const bool planar = planar_[i] != 0;
-          p.add(J, r, weight(kernel, r, qual_[i], planar, widen), lever2, planar);
-        }
-      });
       // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate.
       double spread = 0.0;
       if (!abs_.empty()) {
@@ -311,6 +328,7 @@ class PointToPlaneIcp {
     }
     res.pose.linear() = so3::normalize(R);
     res.pose.translation() = t;
+    if (res.iterations > 0) res.covariance = covariance(ne, sub);
     res.inliers = ne.count;
     res.cost = ne.cost;
     res.rms = ne.wsum > 0.0 ? std::sqrt(2.0 * ne.cost / ne.wsum) : 0.0;
@@ -366,7 +384,7 @@ class PointToPlaneIcp {
   }
 
   /// Solve the (possibly damped) normal equations with degeneracy-aware remapping; fills the
-  /// result's eigenvalues, degeneracy flags and covariance.
+  /// result's eigenvalues and degeneracy flags, and the subspace the covariance needs.
   bool solve(const detail::NormalEquations& ne, RegistrationResult& res, Vec6d& delta,
              detail::Subspace& sub) const {
     const Mat6d H = ne.hessian();
@@ -411,8 +429,15 @@ class PointToPlaneIcp {
     const Eigen::LDLT<Mat6d> ldlt(A);
     const Vec6d ds = P * ldlt.solve(-(P * (S * g)));
     delta = S * ds;
-    // Covariance of the weighted problem on the constrained subspace (pseudo-inverse).
-    const Mat6d Hp = P * (S * H * S) * P;
+    return delta.allFinite();
+  }
+
+  /// Covariance of the weighted problem on the constrained subspace (pseudo-inverse), for the
+  /// last solve's normal equations and subspace: computed once, after the last iteration.
+  static Mat6d covariance(const detail::NormalEquations& ne, const detail::Subspace& sub) {
+    const auto S = sub.scale.asDiagonal();
+    const Mat6d& P = sub.projector;
+    const Mat6d Hp = P * (S * ne.hessian() * S) * P;
     Eigen::SelfAdjointEigenSolver<Mat6d> eh(Hp);
     Vec6d inv = Vec6d::Zero();
     const double hmax = std::max(1e-300, eh.eigenvalues().maxCoeff());
@@ -420,9 +445,8 @@ class PointToPlaneIcp {
       if (eh.eigenvalues()[i] > 1e-12 * hmax) inv[i] = 1.0 / eh.eigenvalues()[i];
     const double dof = std::max(1.0, ne.wsum - 6.0);
     const double sigma2 = 2.0 * ne.cost / dof;
-    res.covariance = sigma2 * (S * (eh.eigenvectors() * inv.asDiagonal() *
-                                    eh.eigenvectors().transpose()) * S);
-    return delta.allFinite();
+    return sigma2 * (S * (eh.eigenvectors() * inv.asDiagonal() *
+                          eh.eigenvectors().transpose()) * S);
   }
 
   RegistrationConfig cfg_;
