@@ -200,8 +200,8 @@ class SurfelMap {
       }
       const VoxelMoments& b = blocks[i];
       if (!(b.n > 0.0f)) continue;
-      add_block(block_keys_[i], b.anchor.cast<double>(), b.n, b.sum.cast<double>(),
-                b.outer().cast<double>());
+      const std::array<double, 6> xx = {b.xx[0], b.xx[1], b.xx[2], b.xx[3], b.xx[4], b.xx[5]};
+      add_block(block_keys_[i], b.anchor.cast<double>(), b.n, b.sum.cast<double>(), xx);
     }
     refit_dirty();
     prune(sensor_origin);
@@ -427,25 +427,31 @@ class SurfelMap {
     mark_dirty(si);
   }
 
-  /// Add n points with mean anchor + sum / n and second moments `outer` about the anchor.
-  /// vkey = voxel_key_of(anchor).
+  /// Add n points with mean anchor + sum / n and second moments `xx` (upper triangle, as
+  /// CellStats::xx) about the anchor. vkey = voxel_key_of(anchor).
   void add_block(std::uint64_t vkey, const Vec3d& anchor, double n, const Vec3d& sum,
-                 const Mat3d& outer) {
+                 const std::array<double, 6>& xx) {
     const std::uint32_t si = count_into_voxel(vkey, n, (anchor + sum / n).cast<float>());
     if (si == kNoCell) return;
     CellStats& st = stats_[si];
     const Vec3d d = anchor - st.origin;
     // Shift the block's moments from its anchor to the cell corner.
-    const Mat3d o = outer + sum * d.transpose() + d * sum.transpose() + n * d * d.transpose();
     st.n += n;
     st.sum += sum + n * d;
-    st.xx[0] += o(0, 0);
-    st.xx[1] += o(0, 1);
-    st.xx[2] += o(0, 2);
-    st.xx[3] += o(1, 1);
-    st.xx[4] += o(1, 2);
-    st.xx[5] += o(2, 2);
+    shift_add(st.xx, xx, n, sum, d);
     mark_dirty(si);
+  }
+
+  /// acc += (upper triangle of) xx + sum d^T + d sum^T + n d d^T: second moments of n points
+  /// about some point o (xx, sum relative to o), moved to o - d and added to acc.
+  static void shift_add(std::array<double, 6>& acc, const std::array<double, 6>& xx, double n,
+                        const Vec3d& sum, const Vec3d& d) {
+    const Vec3d nd = n * d;
+    constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
+    for (int k = 0; k < 6; ++k) {
+      const int i = kRow[k], j = kCol[k];
+      acc[k] += xx[k] + sum[i] * d[j] + d[i] * sum[j] + nd[i] * d[j];
+    }
   }
 
   static constexpr std::uint32_t kNoCell = std::numeric_limits<std::uint32_t>::max();
@@ -600,9 +606,11 @@ class SurfelMap {
   void refit_neighbourhood(std::uint32_t si) {
     const CellStats& st = stats_[si];
     const VoxelKey c = unpack_key(st.key);
+    // The neighbourhood's moments about this cell's corner: a neighbour's, shifted by its
+    // offset D, add xx + sum D^T + D sum^T + n D D^T (upper triangle only: it is symmetric).
     double n = 0.0;
     Vec3d sum = Vec3d::Zero();
-    Mat3d outer = Mat3d::Zero();
+    std::array<double, 6> xx{};
     std::uint32_t voxels = 0;
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
@@ -616,12 +624,13 @@ class SurfelMap {
           const Vec3d D = Vec3d(dx, dy, dz) * cell_size_;
           n += nb->n;
           sum += nb->sum + nb->n * D;
-          outer += nb->outer() + nb->sum * D.transpose() + D * nb->sum.transpose() +
-                   nb->n * D * D.transpose();
+          shift_add(xx, nb->xx, nb->n, nb->sum, D);
           voxels += nb->voxels;
         }
     if (n < 2.0 * cfg_.min_points || voxels < 2u * static_cast<std::uint32_t>(cfg_.min_voxels))
       return;
+    Mat3d outer;
+    outer << xx[0], xx[1], xx[2], xx[1], xx[3], xx[4], xx[2], xx[4], xx[5];
     const PlaneFit g = fit_plane_from_moments(n, sum, outer);
     if (!passes(g)) return;
     // This cell's own points must lie on the neighbourhood's plane.
