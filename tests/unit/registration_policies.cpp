@@ -194,11 +194,17 @@ TEST_CASE("parallel reduction layout is deterministic: same result for any chunk
   map.insert(make_scene(o), Vec3d::Zero());
   o.seed = 77;
   const Cloud src = fastlo_test::to_sensor(make_scene(o), known_motion(), 40.0);
-  kernel::Huber k1, k2;
-  PointToPlaneIcp<> a;
-  PointToPlaneIcp<ReverseReduction> b;
-  const RegistrationResult ra = a.align(src, map, k1, SE3d::Identity());
-  const RegistrationResult rb = b.align(src, map, k2, SE3d::Identity());
-  CHECK(ra.pose.matrix() == rb.pose.matrix());
-  CHECK(ra.iterations == rb.iterations);
+  // Huber: the weighted sums are made in the matching pass; PKO (an update hook): in a second
+  // pass, after the kernel saw the residuals.
+  auto check = [&](auto k1, auto k2) {
+    PointToPlaneIcp<> a;
+    PointToPlaneIcp<ReverseReduction> b;
+    const RegistrationResult ra = a.align(src, map, k1, SE3d::Identity());
+    const RegistrationResult rb = b.align(src, map, k2, SE3d::Identity());
+    CHECK(ra.pose.matrix() == rb.pose.matrix());
+    CHECK(ra.covariance == rb.covariance);
+    CHECK(ra.iterations == rb.iterations);
+  };
+  check(kernel::Huber{}, kernel::Huber{});
+  check(kernel::Pko{}, kernel::Pko{});
 }

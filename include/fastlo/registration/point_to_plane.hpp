@@ -140,6 +140,125 @@ struct Subspace {
   Mat6d projector = Mat6d::Identity();
   Vec6d scale = Vec6d::Ones();
 };
+
+#if defined(__GNUC__) || defined(__clang__)
+#define FASTLO_ICP_NOINLINE __attribute__((noinline))
+#elif defined(_MSC_VER)
+#define FASTLO_ICP_NOINLINE __declspec(noinline)
+#else
+#define FASTLO_ICP_NOINLINE
+#endif
+
+/// Map::MatchCache, or an empty stand-in for maps without one.
+struct NoMatchCache {};
+template <class Map, class = void>
+struct MatchCacheSelect {
+  using type = NoMatchCache;
+};
+template <class Map>
+struct MatchCacheSelect<Map, std::enable_if_t<correspondence::has_match_cache_v<Map>>> {
+  using type = typename Map::MatchCache;
+};
+template <class Map>
+using MatchCacheOf = typename MatchCacheSelect<Map>::type;
+
+/// What one iteration's chunk work reads and writes, per source point.
+template <class Map>
+struct IcpBuffers {
+  const Vec3f* source = nullptr;
+  MatchCacheOf<Map>* caches = nullptr;  // null: the map has no cache
+  double* residual = nullptr;           // NaN: no match
+  std::uint8_t* planar = nullptr;
+  double* quality = nullptr;            // two-pass only
+  std::array<double, 6>* jacobian = nullptr;  // two-pass only
+};
+
+template <class Map>
+inline bool linearize(const Vec3f& pf, const Map& map, const Mat3d& R, const Vec3d& t,
+                      double gate, double* J, double& r, double& quality, bool& planar,
+                      MatchCacheOf<Map>* cache) {
+  const Vec3d rp = R * pf.cast<double>();
+  const Vec3d q = rp + t;
+  PlaneMatch m;
+  bool found;
+  if constexpr (correspondence::has_match_cache_v<Map>)
+    found = map.match(q.cast<float>(), m, *cache);
+  else
+    found = map.match(q.cast<float>(), m);
+  if (!found) return false;
+  r = m.normal.dot(q) + m.offset;
+  if (!(std::abs(r) <= gate)) return false;
+  const Vec3d c = rp.cross(m.normal);
+  J[0] = m.normal.x();
+  J[1] = m.normal.y();
+  J[2] = m.normal.z();
+  J[3] = c.x();
+  J[4] = c.y();
+  J[5] = c.z();
+  quality = m.quality;
+  planar = m.planar;
+  return true;
+}
+
+/// The IRLS weight of a residual: the kernel's at |r| / widen, times the plane's quality.
+template <class Kernel>
+inline double irls_weight(const Kernel& k, double r, double quality, bool planar, double widen,
+                          bool by_quality) {
+  const double w = k.weight(std::abs(r) / widen);
+  // A weak plane always carries its quality: it is what makes it weak.
+  return by_quality || !planar ? w * quality : w;
+}
+
+// The chunk bodies are functions of the map and kernel types only, compiled once and called by
+// every Reduction policy: a chunk's sums are then the same machine code whatever runs the
+// chunks. Inlined into each policy's loop, the compiler may contract a * b + c into FMAs
+// differently per instantiation (GCC's default -ffp-contract=fast), and sequential and
+// parallel results differed in the last bit.
+
+/// Pass 1 of an iteration over points [b, e): matches, residuals and, when `fused` (a kernel
+/// without an update hook), the weighted sums into p; otherwise the Jacobians and qualities
+/// for pass 2.
+template <bool kFused, class Map, class Kernel>
+FASTLO_ICP_NOINLINE void linearize_chunk(const IcpBuffers<Map>& buf, std::size_t b,
+                                         std::size_t e, const Map& map, const Kernel& kernel,
+                                         const Mat3d& R, const Vec3d& t, double gate,
+                                         double widen, bool by_quality, NormalEquations& p) {
+  if constexpr (kFused) p = NormalEquations{};
+  std::array<double, 6> own{};  // the fused path's Jacobian
+  for (std::size_t i = b; i < e; ++i) {
+    double r = 0.0, q = 0.0;
+    bool planar = true;
+    double* J = kFused ? own.data() : buf.jacobian[i].data();
+    const bool found = linearize(buf.source[i], map, R, t, gate, J, r, q, planar,
+                                 buf.caches ? buf.caches + i : nullptr);
+    buf.residual[i] = found ? r : std::numeric_limits<double>::quiet_NaN();
+    buf.planar[i] = planar ? 1 : 0;
+    if constexpr (kFused) {
+      if (found)
+        p.add(J, r, irls_weight(kernel, r, q, planar, widen, by_quality),
+              J[3] * J[3] + J[4] * J[4] + J[5] * J[5], planar);
+    } else {
+      buf.quality[i] = q;
+    }
+  }
+}
+
+/// Pass 2 (kernels with an update hook) over points [b, e): the weighted sums into p.
+template <class Map, class Kernel>
+FASTLO_ICP_NOINLINE void accumulate_chunk(const IcpBuffers<Map>& buf, std::size_t b,
+                                          std::size_t e, const Kernel& kernel, double widen,
+                                          bool by_quality, NormalEquations& p) {
+  p = NormalEquations{};
+  for (std::size_t i = b; i < e; ++i) {
+    const double r = buf.residual[i];
+    if (std::isnan(r)) continue;
+    const double* J = buf.jacobian[i].data();
+    const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
+    const bool planar = buf.planar[i] != 0;
+    p.add(J, r, irls_weight(kernel, r, buf.quality[i], planar, widen, by_quality), lever2,
+          planar);
+  }
+}
 }  // namespace detail
 
 /// A reusable point-to-plane ICP solver. Keeping one across frames keeps its buffers.
@@ -181,7 +300,7 @@ class PointToPlaneIcp {
     }
     // One match cache per source point, for maps that offer it (correspondence/concept.hpp):
     // iteration k + 1's search starts from what iteration k found for the same point.
-    using Cache = MatchCacheOf<Map>;
+    using Cache = detail::MatchCacheOf<Map>;
     Cache* caches = nullptr;
     if constexpr (correspondence::has_match_cache_v<Map>) {
       cache_bytes_.resize(n * sizeof(Cache) + alignof(Cache));
@@ -190,6 +309,13 @@ class PointToPlaneIcp {
       caches = static_cast<Cache*>(std::align(alignof(Cache), n * sizeof(Cache), raw, space));
       for (std::size_t i = 0; i < n; ++i) new (caches + i) Cache();
     }
+    detail::IcpBuffers<Map> buf;
+    buf.source = source.data();
+    buf.caches = caches;
+    buf.residual = residual_.data();
+    buf.planar = planar_.data();
+    buf.quality = qual_.data();
+    buf.jacobian = jac_.data();
 
     Mat3d R = initial.linear();
     Vec3d t = initial.translation();
@@ -216,26 +342,9 @@ class PointToPlaneIcp {
       }
       // Pass 1: correspondences, residuals and Jacobians at the current pose.
       red_.for_each_chunk(nchunks, [&](std::size_t c) {
-        detail::NormalEquations& p = partial_[c];
-        if constexpr (kFused) p = detail::NormalEquations{};
-        std::array<double, 6> own{};  // the fused path's Jacobian (chunks may run in parallel)
-        const std::size_t e = std::min(n, (c + 1) * chunk);
-        for (std::size_t i = c * chunk; i < e; ++i) {
-          double r = 0.0, q = 0.0;  // q is stored even when there is no match
-          bool planar = true;
-          double* J = kFused ? own.data() : jac_[i].data();
-          const bool found = linearize(source[i], map, R, t, gate, J, r, q, planar,
-                                       caches ? caches + i : nullptr);
-          residual_[i] = found ? r : std::numeric_limits<double>::quiet_NaN();
-          planar_[i] = planar ? 1 : 0;
-          if constexpr (kFused) {
-            if (found)
-              p.add(J, r, weight(kernel, r, q, planar, widen),
-                    J[3] * J[3] + J[4] * J[4] + J[5] * J[5], planar);
-          } else {
-            qual_[i] = q;
-          }
-        }
+        detail::linearize_chunk<kFused>(buf, c * chunk, std::min(n, (c + 1) * chunk), map,
+                                        kernel, R, t, gate, widen, cfg_.weight_by_quality,
+                                        partial_[c]);
       });
       // The residual distribution (kernel update, next gate) is that of the planar matches:
       // weak planes are thick by definition and would inflate both.
@@ -246,17 +355,8 @@ class PointToPlaneIcp {
         kernel::maybe_update(kernel, abs_.data(), abs_.size(), it);
         // Pass 2: weighted normal equations, per chunk.
         red_.for_each_chunk(nchunks, [&](std::size_t c) {
-          detail::NormalEquations& p = partial_[c];
-          p = detail::NormalEquations{};
-          const std::size_t e = std::min(n, (c + 1) * chunk);
-          for (std::size_t i = c * chunk; i < e; ++i) {
-            const double r = residual_[i];
-            if (std::isnan(r)) continue;
-            const double* J = jac_[i].data();
-            const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
-            const bool planar = planar_[i] != 0;
-            p.add(J, r, weight(kernel, r, qual_[i], planar, widen), lever2, planar);
-          }
+          detail::accumulate_chunk(buf, c * chunk, std::min(n, (c + 1) * chunk), kernel, widen,
+                                   cfg_.weight_by_quality, partial_[c]);
         });
       }
       // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate.
@@ -336,53 +436,6 @@ class PointToPlaneIcp {
   }
 
  private:
-  /// Map::MatchCache, or an empty stand-in for maps without one.
-  struct NoMatchCache {};
-  template <class Map, class = void>
-  struct MatchCacheSelect {
-    using type = NoMatchCache;
-  };
-  template <class Map>
-  struct MatchCacheSelect<Map, std::enable_if_t<correspondence::has_match_cache_v<Map>>> {
-    using type = typename Map::MatchCache;
-  };
-  template <class Map>
-  using MatchCacheOf = typename MatchCacheSelect<Map>::type;
-
-  template <class Map>
-  static bool linearize(const Vec3f& pf, const Map& map, const Mat3d& R, const Vec3d& t,
-                        double gate, double* J, double& r, double& quality, bool& planar,
-                        MatchCacheOf<Map>* cache) {
-    const Vec3d rp = R * pf.cast<double>();
-    const Vec3d q = rp + t;
-    PlaneMatch m;
-    bool found;
-    if constexpr (correspondence::has_match_cache_v<Map>)
-      found = map.match(q.cast<float>(), m, *cache);
-    else
-      found = map.match(q.cast<float>(), m);
-    if (!found) return false;
-    r = m.normal.dot(q) + m.offset;
-    if (!(std::abs(r) <= gate)) return false;
-    const Vec3d c = rp.cross(m.normal);
-    J[0] = m.normal.x();
-    J[1] = m.normal.y();
-    J[2] = m.normal.z();
-    J[3] = c.x();
-    J[4] = c.y();
-    J[5] = c.z();
-    quality = m.quality;
-    planar = m.planar;
-    return true;
-  }
-
-  template <class Kernel>
-  double weight(const Kernel& k, double r, double quality, bool planar, double widen) const {
-    const double w = k.weight(std::abs(r) / widen);
-    // A weak plane always carries its quality: it is what makes it weak.
-    return cfg_.weight_by_quality || !planar ? w * quality : w;
-  }
-
   /// Solve the (possibly damped) normal equations with degeneracy-aware remapping; fills the
   /// result's eigenvalues and degeneracy flags, and the subspace the covariance needs.
   bool solve(const detail::NormalEquations& ne, RegistrationResult& res, Vec6d& delta,
