@@ -208,3 +208,51 @@ TEST_CASE("parallel reduction layout is deterministic: same result for any chunk
   check(kernel::Huber{}, kernel::Huber{});
   check(kernel::Pko{}, kernel::Pko{});
 }
+
+TEMPLATE_TEST_CASE("the covariance estimate predicts the spread of the registered poses",
+                   "[registration][covariance]", correspondence::SurfelMap,
+                   correspondence::KdTreePlaneMap) {
+  // Monte Carlo: 40 scans of the same scene with independent 3 cm noise, registered against a
+  // noise-free map. The spread of the 40 estimates about their mean, per axis of the solver's
+  // (rho, phi) parametrisation, against the mean reported covariance. Measured standard
+  // deviation ratios 0.94-1.25 (surfel) and 0.81-0.99 (KD-tree); a covariance off by a factor
+  // of 2.5 in variance (a dropped sigma^2 or scaling) falls outside the band.
+  SceneOptions o;
+  o.extent = 15.0;
+  TestType map;
+  map.insert(make_scene(o), Vec3d::Zero());
+  SE3d truth = SE3d::Identity();
+  truth.linear() = Eigen::AngleAxisd(0.03, Vec3d::UnitZ()).toRotationMatrix();
+  truth.translation() = Vec3d(0.3, 0.1, 0.02);
+  constexpr int kRuns = 40;
+  std::vector<Vec6d> err;
+  Mat6d predicted = Mat6d::Zero();
+  Vec6d mean = Vec6d::Zero();
+  for (int s = 0; s < kRuns; ++s) {
+    o.seed = 100 + static_cast<std::uint64_t>(s);
+    o.noise = 0.03;
+    const Cloud src = fastlo_test::to_sensor(make_scene(o), truth, 40.0);
+    kernel::Huber k;
+    const RegistrationResult r = register_point_to_plane(src, map, k, SE3d::Identity());
+    REQUIRE(r.ok());
+    const Mat6d& C = r.covariance;
+    REQUIRE(C.allFinite());
+    CHECK((C - C.transpose()).cwiseAbs().maxCoeff() <= 1e-12 * C.cwiseAbs().maxCoeff());
+    CHECK(Eigen::SelfAdjointEigenSolver<Mat6d>(0.5 * (C + C.transpose())).eigenvalues()[0] > 0.0);
+    Vec6d e;
+    e.head<3>() = r.pose.translation() - truth.translation();
+    e.tail<3>() = so3::log(r.pose.linear() * truth.linear().transpose());
+    err.push_back(e);
+    mean += e / kRuns;
+    predicted += C / kRuns;
+  }
+  Vec6d spread = Vec6d::Zero();
+  for (const Vec6d& e : err) spread += (e - mean).cwiseAbs2() / (kRuns - 1);
+  for (int i = 0; i < 6; ++i) {
+    const double ratio = std::sqrt(spread[i] / predicted(i, i));
+    INFO("axis " << i << ": empirical std " << std::sqrt(spread[i]) << ", predicted "
+                 << std::sqrt(predicted(i, i)) << ", ratio " << ratio);
+    CHECK(ratio > 0.6);
+    CHECK(ratio < 1.6);
+  }
+}
