@@ -215,7 +215,7 @@ inline double irls_weight(const Kernel& k, double r, double quality, bool planar
 // differently per instantiation (GCC's default -ffp-contract=fast), and sequential and
 // parallel results differed in the last bit.
 
-/// Pass 1 of an iteration over points [b, e): matches, residuals and, when `fused` (a kernel
+/// Pass 1 of an iteration over points [b, e): matches, residuals and, when kFused (a kernel
 /// without an update hook), the weighted sums into p; otherwise the Jacobians and qualities
 /// for pass 2.
 template <bool kFused, class Map, class Kernel>
@@ -259,6 +259,7 @@ FASTLO_ICP_NOINLINE void accumulate_chunk(const IcpBuffers<Map>& buf, std::size_
           planar);
   }
 }
+#undef FASTLO_ICP_NOINLINE
 }  // namespace detail
 
 /// A reusable point-to-plane ICP solver. Keeping one across frames keeps its buffers.
