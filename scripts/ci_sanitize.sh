@@ -89,11 +89,13 @@ export UBSAN_OPTIONS="halt_on_error=1:print_stacktrace=1"
 # the Huber / Cauchy cases of the simulated-drive test (the same pipeline as its PKO cases
 # with another weight function; every kernel has its own unit tests here), and fastlo_kitti's
 # 330-scan loop drive, run three times (~100 s: the loop closure is test_slam_loop's, and the
-# program's loop output is programs_mid360 --loop-closure's). Together ~340 s of CPU under
-# ASan; the release stage (scripts/test.sh) runs all of them.
+# program's loop output is programs_mid360 --loop-closure's), and the covariance's Monte Carlo
+# test (40 registrations of code the policy x kernel cases run; ~36 s). Together ~380 s of CPU
+# under ASan; the release stage (scripts/test.sh) runs all of them.
 repeats='slam_loop:slam: two runs give identical optimised trajectories'
 repeats="$repeats|odometry_sim:simulated loop drive: drift under 0.5 % of distance - Combos - [0134]\$"
 repeats="$repeats|programs_kitti:fastlo_kitti --loop-closure on a simulated drive"
+repeats="$repeats|registration_policies:the covariance estimate predicts the spread"
 alt=""
 if [ -n "$program_tests" ]; then
   names=$(echo $program_tests | sed 's/ /|/g')
