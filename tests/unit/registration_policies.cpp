@@ -215,8 +215,8 @@ TEMPLATE_TEST_CASE("the covariance estimate predicts the spread of the registere
   // Monte Carlo: 40 scans of the same scene with independent 3 cm noise, registered against a
   // noise-free map. The spread of the 40 estimates about their mean, per axis of the solver's
   // (rho, phi) parametrisation, against the mean reported covariance. Measured standard
-  // deviation ratios 0.94-1.25 (surfel) and 0.81-0.99 (KD-tree); a covariance off by a factor
-  // of 2.5 in variance (a dropped sigma^2 or scaling) falls outside the band.
+  // deviation ratios 0.94-1.25 (surfel) and 0.81-0.99 (KD-tree); a covariance off by 4x in
+  // variance on any axis, or without its sigma^2 (~1e-3 here), falls outside the band.
   SceneOptions o;
   o.extent = 15.0;
   TestType map;
