@@ -95,7 +95,8 @@ struct NormalEquations {
   std::size_t count = 0;
   std::size_t planar = 0;  // matches in geo
 
-  inline void add(const double* J, double r, double w, double lever2, bool on_plane) {
+  /// One match: Jacobian J (normal, lever arm x normal), residual r, weight w.
+  inline void add(const double* J, double r, double w, bool on_plane) {
     for (int a = 0; a < 6; ++a) {
       const double wa = w * J[a];
       for (int b = 0; b < 6; ++b) h[6 * a + b] += wa * J[b];
@@ -107,7 +108,7 @@ struct NormalEquations {
     }
     cost += 0.5 * w * r * r;
     wsum += w;
-    range2 += lever2;
+    range2 += J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
     ++count;
     planar += on_plane ? 1 : 0;
   }
@@ -235,8 +236,7 @@ FASTLO_ICP_NOINLINE void linearize_chunk(const IcpBuffers<Map>& buf, std::size_t
     buf.planar[i] = planar ? 1 : 0;
     if constexpr (kFused) {
       if (found)
-        p.add(J, r, irls_weight(kernel, r, q, planar, widen, by_quality),
-              J[3] * J[3] + J[4] * J[4] + J[5] * J[5], planar);
+        p.add(J, r, irls_weight(kernel, r, q, planar, widen, by_quality), planar);
     } else {
       buf.quality[i] = q;
     }
@@ -252,11 +252,9 @@ FASTLO_ICP_NOINLINE void accumulate_chunk(const IcpBuffers<Map>& buf, std::size_
   for (std::size_t i = b; i < e; ++i) {
     const double r = buf.residual[i];
     if (std::isnan(r)) continue;
-    const double* J = buf.jacobian[i].data();
-    const double lever2 = J[3] * J[3] + J[4] * J[4] + J[5] * J[5];
     const bool planar = buf.planar[i] != 0;
-    p.add(J, r, irls_weight(kernel, r, buf.quality[i], planar, widen, by_quality), lever2,
-          planar);
+    p.add(buf.jacobian[i].data(), r,
+          irls_weight(kernel, r, buf.quality[i], planar, widen, by_quality), planar);
   }
 }
 #undef FASTLO_ICP_NOINLINE
