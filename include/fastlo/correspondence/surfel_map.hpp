@@ -17,10 +17,11 @@
 /// returns the planar surfel with the smallest residual: no search, at most four probes, no
 /// allocation. A per-point MatchCache lets the solver's later iterations skip the probes.
 ///
-/// The level-0 and level-1 tables are our own (detail::VoxelHashMap) so that a keyframe insert
-/// can prefetch the voxels of the blocks a few places ahead, and a refit the cells it is about
-/// to read: each is otherwise a cache miss, and tsl::robin_map (still used for the tiles) has no
-/// prefetch (docs/benchmarks.md).
+/// The level-0 table is our own (detail::VoxelHashMap) so that a keyframe insert can prefetch
+/// the voxels of the blocks a few places ahead: each is otherwise a cache miss, and
+/// tsl::robin_map (still used for the tiles) has no prefetch (docs/benchmarks.md). Level-1
+/// cells sit in dense arrays found through bricks of 4 x 4 x 4 cells, hashed: a lookup and its
+/// neighbours' share the brick's cache lines instead of scattering over a table of cells.
 ///
 /// Pruning: level-1 cells are grouped into coarse tiles; on insert, tiles whose nearest point is
 /// beyond `max_range` of the sensor are dropped whole. The cost is proportional to the number of
@@ -117,9 +118,14 @@ struct Surfel {
   bool planar = false;
   bool weak = false;  // not planar, but usable as a weak plane (SurfelMapConfig::weak_weight)
 };
-struct Cell {
-  Surfel surfel;
-  std::uint32_t stats = 0;
+/// 4 x 4 x 4 level-1 cells: each cell's index into the map's dense cell arrays (stats and
+/// surfels), or none. x varies fastest, then y: one cache line holds a 4 x 4 slab of one z.
+struct Brick {
+  static constexpr int kEdge = 4;
+  static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+  std::array<std::uint32_t, kEdge * kEdge * kEdge> cell;
+  std::uint32_t count = 0;  // cells present
+  Brick() { cell.fill(kNone); }
 };
 struct CellStats {
   Vec3d origin = Vec3d::Zero();  // cell corner; moments are relative to it
@@ -168,8 +174,10 @@ class SurfelMap {
   /// project's 2-core VM (docs/benchmarks.md). Odometry calls this at construction.
   void reserve(std::size_t voxels) {
     voxels_.reserve(voxels);
-    cells_.reserve(voxels / 4 + 1);
     stats_.reserve(voxels / 4 + 1);
+    surfels_.reserve(voxels / 4 + 1);
+    bricks_.reserve(voxels / 16 + 1);
+    brick_data_.reserve(voxels / 16 + 1);
   }
 
   /// Add a keyframe's points (world frame), refit the touched surfels, prune far tiles.
@@ -240,18 +248,21 @@ class SurfelMap {
   std::size_t size() const { return voxels_.size(); }
   bool empty() const { return voxels_.empty(); }
   /// Number of level-1 cells, and of those holding a planar surfel.
-  std::size_t num_cells() const { return cells_.size(); }
+  std::size_t num_cells() const { return stats_.size() - free_stats_.size(); }
   std::size_t num_planar() const {
     std::size_t n = 0;
-    cells_.for_each([&](std::uint64_t, const Cell& c) { n += c.surfel.planar ? 1 : 0; });
+    for (std::size_t i = 0; i < stats_.size(); ++i) n += stats_[i].live && surfels_[i].planar;
     return n;
   }
 
   void clear() {
     voxels_.clear();
-    cells_.clear();
     stats_.clear();
+    surfels_.clear();
     free_stats_.clear();
+    bricks_.clear();
+    brick_data_.clear();
+    free_bricks_.clear();
     tiles_.clear();
   }
 
@@ -265,13 +276,13 @@ class SurfelMap {
 
   /// The surfel fit of the cell containing q (planar or not), for inspection and tests.
   bool surfel_at(const Vec3d& q, PlaneFit& fit, bool& planar) const {
-    const auto key = cell_key(q);
-    const Cell* cell = cells_.find(key);
-    if (!cell) return false;
-    const CellStats& st = stats_[cell->stats];
+    const VoxelKey c = unpack_key(cell_key(q));
+    const std::uint32_t si = cell_index(c.x, c.y, c.z);
+    if (si == kNoCell) return false;
+    const CellStats& st = stats_[si];
     fit = fit_plane_from_moments(st.n, st.sum, st.outer());
     fit.centroid += st.origin;
-    planar = cell->surfel.planar;
+    planar = surfels_[si].planar;
     return true;
   }
 
@@ -290,8 +301,8 @@ class SurfelMap {
     auto surfel_of = [&](std::int32_t x, std::int32_t y, std::int32_t z) -> const Surfel* {
       if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
         return nullptr;
-      const Cell* cell = cells_.find(pack_key_unchecked(x, y, z));
-      return cell ? &cell->surfel : nullptr;
+      const std::uint32_t si = cell_index(x, y, z);
+      return si == kNoCell ? nullptr : &surfels_[si];
     };
     // The cache's copy of a cell's plane (a cell that is absent answers nothing).
     auto load = [](const Surfel* s, Plane& p) {
@@ -389,7 +400,7 @@ class SurfelMap {
   }
 
   using Surfel = detail::surfel::Surfel;
-  using Cell = detail::surfel::Cell;
+  using Brick = detail::surfel::Brick;
   using CellStats = detail::surfel::CellStats;
   using Voxel = detail::surfel::Voxel;
   using VoxelTable = fastlo::detail::VoxelHashMap<Voxel>;
@@ -489,24 +500,61 @@ class SurfelMap {
     }
   }
 
+  // Level-1 cells live in bricks of 4 x 4 x 4 (detail::surfel::Brick): a hash table maps a
+  // brick's key to its block of cell indices, and a cell's statistics and surfel sit at that
+  // index in two dense arrays. A cell and its neighbours mostly share one brick, so a lookup
+  // touches a brick table 16-64 times smaller than a table of cells would be, and neighbouring
+  // queries share its cache lines (a table of cells, hashed, scatters them: on real6 its
+  // lookups were half of registration's time).
+  static_assert((-5 >> 2) == -2, "arithmetic right shift (floor division by 4) is assumed");
+  static std::uint64_t brick_key(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
+    return pack_key_unchecked(cx >> 2, cy >> 2, cz >> 2);
+  }
+  static std::size_t brick_slot(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
+    return static_cast<std::size_t>((cx & 3) | ((cy & 3) << 2) | ((cz & 3) << 4));
+  }
+
+  /// Index (into stats_ and surfels_) of level-1 cell (cx, cy, cz), or kNoCell. The
+  /// coordinates must lie in the key range.
+  std::uint32_t cell_index(std::int32_t cx, std::int32_t cy, std::int32_t cz) const {
+    const std::uint32_t* b = bricks_.find(brick_key(cx, cy, cz));
+    return b ? brick_data_[*b].cell[brick_slot(cx, cy, cz)] : kNoCell;
+  }
+
   /// Stats index of level-1 cell (cx, cy, cz), creating the cell (and its tile entry) if new.
   std::uint32_t cell_for(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
-    const std::uint64_t ckey = pack_key_unchecked(cx, cy, cz);
-    if (const Cell* cell = cells_.find(ckey)) return cell->stats;
+    const auto [bp, new_brick] = bricks_.insert(brick_key(cx, cy, cz));
+    if (new_brick) {
+      if (!free_bricks_.empty()) {
+        *bp = free_bricks_.back();
+        free_bricks_.pop_back();
+        brick_data_[*bp] = Brick{};
+      } else {
+        *bp = static_cast<std::uint32_t>(brick_data_.size());
+        brick_data_.emplace_back();
+      }
+    }
+    Brick& brick = brick_data_[*bp];
+    std::uint32_t& slot = brick.cell[brick_slot(cx, cy, cz)];
+    if (slot != kNoCell) return slot;
     std::uint32_t si;
     if (!free_stats_.empty()) {
       si = free_stats_.back();
       free_stats_.pop_back();
       stats_[si] = CellStats{};
+      surfels_[si] = Surfel{};
     } else {
       si = static_cast<std::uint32_t>(stats_.size());
       stats_.emplace_back();
+      surfels_.emplace_back();
     }
+    slot = si;
+    ++brick.count;
+    const std::uint64_t ckey = pack_key_unchecked(cx, cy, cz);
     CellStats& st = stats_[si];
     st.origin = Vec3d(cx, cy, cz) * cell_size_;
     st.key = ckey;
     st.live = true;
-    cells_.insert(ckey).first->stats = si;
     const Vec3d centre = st.origin + Vec3d::Constant(0.5 * cell_size_);
     tiles_[tile_key(centre)].push_back(ckey);
     return si;
@@ -541,34 +589,52 @@ class SurfelMap {
     s.weak = true;
   }
 
-  /// Refit every dirty cell. Two passes: each cell's own fit (its slot prefetched kAhead cells
-  /// early), then the cells that need the neighbourhood fallback, whose 26 neighbour slots are
-  /// prefetched two cells early: those lookups are cache misses in a large map, and were half
-  /// of the refit's time. A refit reads statistics and writes only its own surfel, so the
+  /// Refit every dirty cell. Two passes: each cell's own fit (its statistics and surfel
+  /// prefetched kAhead cells early), then the cells that need the neighbourhood fallback, whose
+  /// neighbours are looked up and their statistics prefetched two cells early: those are cache
+  /// misses in a large map. A refit reads statistics and writes only its own surfel, so the
   /// order changes nothing.
   void refit_dirty() {
     constexpr std::size_t kAhead = 8;
     const std::size_t nd = dirty_.size();
     fallback_.clear();
     for (std::size_t i = 0; i < nd; ++i) {
-      if (i + kAhead < nd) cells_.prefetch(stats_[dirty_[i + kAhead]].key);
+      if (i + kAhead < nd) {
+        const std::uint32_t ahead = dirty_[i + kAhead];
+        fastlo::detail::prefetch(stats_.data() + ahead);
+        fastlo::detail::prefetch(surfels_.data() + ahead);
+      }
       if (refit_own(dirty_[i])) fallback_.push_back(dirty_[i]);
     }
     const std::size_t nf = fallback_.size();
-    if (nf > 0) prefetch_neighbourhood(fallback_[0]);
-    if (nf > 1) prefetch_neighbourhood(fallback_[1]);
+    Neighbourhood nbh[3];
+    for (std::size_t j = 0; j < 2 && j < nf; ++j) neighbourhood(fallback_[j], nbh[j]);
     for (std::size_t j = 0; j < nf; ++j) {
-      if (j + 2 < nf) prefetch_neighbourhood(fallback_[j + 2]);
-      refit_neighbourhood(fallback_[j]);
+      if (j + 2 < nf) neighbourhood(fallback_[j + 2], nbh[(j + 2) % 3]);
+      refit_neighbourhood(fallback_[j], nbh[j % 3]);
     }
   }
 
-  void prefetch_neighbourhood(std::uint32_t si) const {
+  /// The indices of a cell's 3 x 3 x 3 neighbourhood (itself at the centre; kNoCell where
+  /// there is no cell), dz fastest, then dy, then dx.
+  using Neighbourhood = std::array<std::uint32_t, 27>;
+
+  /// Looks up cell si's neighbourhood and prefetches the neighbours' statistics.
+  void neighbourhood(std::uint32_t si, Neighbourhood& out) const {
     const VoxelKey c = unpack_key(stats_[si].key);
+    int k = 0;
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz)
-          if (dx || dy || dz) cells_.prefetch(pack_key_unchecked(c.x + dx, c.y + dy, c.z + dz));
+        for (int dz = -1; dz <= 1; ++dz, ++k) {
+          const std::uint32_t ni = (dx || dy || dz) ? cell_index(c.x + dx, c.y + dy, c.z + dz) : si;
+          out[k] = ni;
+          if (ni != kNoCell && ni != si) {
+            // A CellStats spans two cache lines.
+            const char* p = reinterpret_cast<const char*>(stats_.data() + ni);
+            fastlo::detail::prefetch(p);
+            fastlo::detail::prefetch(p + sizeof(CellStats) - 1);
+          }
+        }
   }
 
   /// The cell's surfel from its own moments. True when it is left to the neighbourhood
@@ -576,9 +642,8 @@ class SurfelMap {
   bool refit_own(std::uint32_t si) {
     CellStats& st = stats_[si];
     st.dirty = false;
-    Cell* cell = cells_.find(st.key);
-    if (!cell) return false;
-    Surfel& s = cell->surfel;
+    if (!st.live) return false;
+    Surfel& s = surfels_[si];
     s.planar = false;
     s.weak = false;
     if (st.n < 3.0) return false;
@@ -603,24 +668,20 @@ class SurfelMap {
     return true;
   }
 
-  void refit_neighbourhood(std::uint32_t si) {
+  void refit_neighbourhood(std::uint32_t si, const Neighbourhood& nbh) {
     const CellStats& st = stats_[si];
-    const VoxelKey c = unpack_key(st.key);
     // The neighbourhood's moments about this cell's corner: a neighbour's, shifted by its
     // offset D, add xx + sum D^T + D sum^T + n D D^T (upper triangle only: it is symmetric).
     double n = 0.0;
     Vec3d sum = Vec3d::Zero();
     std::array<double, 6> xx{};
     std::uint32_t voxels = 0;
+    int k = 0;
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz) {
-          const CellStats* nb = &st;
-          if (dx || dy || dz) {
-            const Cell* ncell = cells_.find(pack_key_unchecked(c.x + dx, c.y + dy, c.z + dz));
-            if (!ncell) continue;
-            nb = &stats_[ncell->stats];
-          }
+        for (int dz = -1; dz <= 1; ++dz, ++k) {
+          if (nbh[k] == kNoCell) continue;
+          const CellStats* nb = &stats_[nbh[k]];
           const Vec3d D = Vec3d(dx, dy, dz) * cell_size_;
           n += nb->n;
           sum += nb->sum + nb->n * D;
@@ -640,7 +701,7 @@ class SurfelMap {
     if (std::abs(g.normal.dot(own_mean - g.centroid)) > cfg_.max_thickness ||
         spread > cfg_.max_thickness * cfg_.max_thickness)
       return;
-    set_surfel(cells_.find(st.key)->surfel, g, st.origin, 0.5);
+    set_surfel(surfels_[si], g, st.origin, 0.5);
   }
 
   void prune(const Vec3d& origin) {
@@ -661,16 +722,23 @@ class SurfelMap {
   }
 
   void erase_cell(std::uint64_t ckey) {
-    const Cell* cell = cells_.find(ckey);
-    if (!cell) return;
-    const std::uint32_t si = cell->stats;
     const VoxelKey c = unpack_key(ckey);
+    std::uint32_t* b = bricks_.find(brick_key(c.x, c.y, c.z));
+    if (!b) return;
+    Brick& brick = brick_data_[*b];
+    std::uint32_t& slot = brick.cell[brick_slot(c.x, c.y, c.z)];
+    if (slot == kNoCell) return;
+    const std::uint32_t si = slot;
     const std::int32_t f = cfg_.cell_factor;
     for (std::int32_t dx = 0; dx < f; ++dx)
       for (std::int32_t dy = 0; dy < f; ++dy)
         for (std::int32_t dz = 0; dz < f; ++dz)
           voxels_.erase(pack_key_unchecked(c.x * f + dx, c.y * f + dy, c.z * f + dz));
-    cells_.erase(ckey);
+    slot = kNoCell;
+    if (--brick.count == 0) {
+      free_bricks_.push_back(*b);
+      bricks_.erase(brick_key(c.x, c.y, c.z));
+    }
     stats_[si].live = false;
     stats_[si].dirty = false;
     free_stats_.push_back(si);
@@ -680,9 +748,14 @@ class SurfelMap {
   double inv_v0_ = 2.0, cell_size_ = 1.5, inv_cell_ = 1.0 / 1.5, inv_tile_ = 1.0 / 32.0;
   double margin_frac_ = 0.2;
   VoxelTable voxels_;
-  fastlo::detail::VoxelHashMap<Cell> cells_;
+  // Level-1 cells: statistics and surfels at one index (dense, reused after pruning through
+  // free_stats_), found through bricks_ (brick key -> index into brick_data_).
   std::vector<CellStats> stats_;
+  std::vector<Surfel> surfels_;
   std::vector<std::uint32_t> free_stats_;
+  fastlo::detail::VoxelHashMap<std::uint32_t> bricks_;
+  std::vector<Brick> brick_data_;
+  std::vector<std::uint32_t> free_bricks_;
   std::vector<std::uint32_t> dirty_;
   std::vector<std::uint32_t> fallback_;  // refit_dirty scratch
   std::vector<std::uint64_t> block_keys_;  // insert_moments scratch
