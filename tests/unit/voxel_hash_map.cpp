@@ -1,8 +1,11 @@
 // SPDX-License-Identifier: MIT
 // detail::VoxelHashMap (the SurfelMap's level-0 table) against std::unordered_map: random
 // inserts, finds and erases, including erases inside probe runs that wrap around the end of a
-// small table, where a wrong backward shift loses keys.
+// small table, where a wrong backward shift loses keys. detail::BrickIndex (the SurfelMap's
+// cell index) the same way, across brick borders at negative coordinates and through bricks
+// emptied, freed and reused.
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/brick_index.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <catch2/catch.hpp>
@@ -105,4 +108,65 @@ TEST_CASE("VoxelHashMap: the empty marker is never a key, clear and reserve", "[
   CHECK(m.size() == 101);
   CHECK(m.capacity() == cap);
   for (int i = 0; i < 100; ++i) CHECK(m.find(fastlo::pack_key_unchecked(i, i, i)) != nullptr);
+}
+
+TEST_CASE("BrickIndex: insert, find, erase agree with std::unordered_map", "[detail]") {
+  using fastlo::detail::BrickIndex;
+  std::mt19937_64 rng(777);
+  // Coordinates -6..5 on each axis: bricks -2..1, so floor division and the in-brick slot are
+  // exercised on both sides of zero; a small grid empties and refills its bricks often.
+  std::uniform_int_distribution<int> coord(-6, 5);
+  std::uniform_int_distribution<int> op(0, 9);
+  BrickIndex b;
+  std::unordered_map<std::uint64_t, std::uint32_t> ref;
+  auto check_all = [&] {
+    REQUIRE(b.size() == ref.size());
+    for (int x = -6; x <= 5; ++x)
+      for (int y = -6; y <= 5; ++y)
+        for (int z = -6; z <= 5; ++z) {
+          const auto it = ref.find(fastlo::pack_key_unchecked(x, y, z));
+          REQUIRE(b.find(x, y, z) == (it == ref.end() ? BrickIndex::kNone : it->second));
+        }
+  };
+  for (int step = 0; step < 60000; ++step) {
+    const int x = coord(rng), y = coord(rng), z = coord(rng);
+    const std::uint64_t key = fastlo::pack_key_unchecked(x, y, z);
+    const int o = op(rng);
+    if (o < 5) {
+      const auto [slot, inserted] = b.insert(x, y, z);
+      REQUIRE(inserted == (ref.count(key) == 0));
+      if (inserted) {
+        CHECK(*slot == BrickIndex::kNone);
+        *slot = static_cast<std::uint32_t>(step);
+        ref[key] = static_cast<std::uint32_t>(step);
+      } else {
+        CHECK(*slot == ref[key]);
+      }
+    } else if (o < 9) {
+      const auto it = ref.find(key);
+      REQUIRE(b.erase(x, y, z) == (it == ref.end() ? BrickIndex::kNone : it->second));
+      if (it != ref.end()) ref.erase(it);
+    } else {
+      const auto it = ref.find(key);
+      REQUIRE(b.find(x, y, z) == (it == ref.end() ? BrickIndex::kNone : it->second));
+    }
+    if (step % 9999 == 0) check_all();
+  }
+  check_all();
+  // Empty it: every brick freed; then refill, reusing them, and clear.
+  for (const auto& kv : ref) {
+    const fastlo::VoxelKey k = fastlo::unpack_key(kv.first);
+    REQUIRE(b.erase(k.x, k.y, k.z) == kv.second);
+  }
+  ref.clear();
+  CHECK(b.empty());
+  check_all();
+  for (int i = 0; i < 50; ++i) *b.insert(i - 25, 2 * i - 50, -i).first = static_cast<std::uint32_t>(i);
+  CHECK(b.size() == 50);
+  for (int i = 0; i < 50; ++i) CHECK(b.find(i - 25, 2 * i - 50, -i) == static_cast<std::uint32_t>(i));
+  CHECK(b.find(-26, 0, 0) == BrickIndex::kNone);
+  b.clear();
+  CHECK(b.empty());
+  CHECK(b.find(0, 0, 0) == BrickIndex::kNone);
+  CHECK(b.insert(0, 0, 0).second);
 }

@@ -19,9 +19,10 @@
 ///
 /// The level-0 table is our own (detail::VoxelHashMap) so that a keyframe insert can prefetch
 /// the voxels of the blocks a few places ahead: each is otherwise a cache miss, and
-/// tsl::robin_map (still used for the tiles) has no prefetch (docs/benchmarks.md). Level-1
-/// cells sit in dense arrays found through bricks of 4 x 4 x 4 cells, hashed: a lookup and its
-/// neighbours' share the brick's cache lines instead of scattering over a table of cells.
+/// tsl::robin_map (still used for the tiles) has no prefetch. Level-1 cells sit in dense arrays
+/// found through hashed bricks of 4 x 4 x 4 cells (detail::BrickIndex): a lookup and its
+/// neighbours' share a brick's cache lines instead of each missing the cache somewhere in a
+/// table hashed by cell (docs/benchmarks.md).
 ///
 /// Pruning: level-1 cells are grouped into coarse tiles; on insert, tiles whose nearest point is
 /// beyond `max_range` of the sensor are dropped whole. The cost is proportional to the number of
@@ -29,6 +30,7 @@
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/brick_index.hpp>
 #include <fastlo/detail/prefetch.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
@@ -118,15 +120,6 @@ struct Surfel {
   bool planar = false;
   bool weak = false;  // not planar, but usable as a weak plane (SurfelMapConfig::weak_weight)
 };
-/// 4 x 4 x 4 level-1 cells: each cell's index into the map's dense cell arrays (stats and
-/// surfels), or none. x varies fastest, then y: one cache line holds a 4 x 4 slab of one z.
-struct Brick {
-  static constexpr int kEdge = 4;
-  static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
-  std::array<std::uint32_t, kEdge * kEdge * kEdge> cell;
-  std::uint32_t count = 0;  // cells present
-  Brick() { cell.fill(kNone); }
-};
 struct CellStats {
   Vec3d origin = Vec3d::Zero();  // cell corner; moments are relative to it
   double n = 0.0;
@@ -174,10 +167,9 @@ class SurfelMap {
   /// project's 2-core VM (docs/benchmarks.md). Odometry calls this at construction.
   void reserve(std::size_t voxels) {
     voxels_.reserve(voxels);
+    cell_index_.reserve(voxels / 4 + 1);
     stats_.reserve(voxels / 4 + 1);
     surfels_.reserve(voxels / 4 + 1);
-    bricks_.reserve(voxels / 16 + 1);
-    brick_data_.reserve(voxels / 16 + 1);
   }
 
   /// Add a keyframe's points (world frame), refit the touched surfels, prune far tiles.
@@ -257,12 +249,10 @@ class SurfelMap {
 
   void clear() {
     voxels_.clear();
+    cell_index_.clear();
     stats_.clear();
     surfels_.clear();
     free_stats_.clear();
-    bricks_.clear();
-    brick_data_.clear();
-    free_bricks_.clear();
     tiles_.clear();
   }
 
@@ -400,7 +390,6 @@ class SurfelMap {
   }
 
   using Surfel = detail::surfel::Surfel;
-  using Brick = detail::surfel::Brick;
   using CellStats = detail::surfel::CellStats;
   using Voxel = detail::surfel::Voxel;
   using VoxelTable = fastlo::detail::VoxelHashMap<Voxel>;
@@ -411,12 +400,12 @@ class SurfelMap {
                               static_cast<std::int32_t>(std::floor(q.z() * inv_cell_)));
   }
 
-  /// Packed level-0 key of p, or kEmpty (no voxel) outside the key range.
+  /// Packed level-0 key of p, or kNoVoxelKey (no voxel) outside the key range.
   std::uint64_t voxel_key_of(const Vec3d& p) const {
     const double sx = std::floor(p.x() * inv_v0_), sy = std::floor(p.y() * inv_v0_),
                  sz = std::floor(p.z() * inv_v0_);
     if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
-      return VoxelTable::kEmpty;
+      return kNoVoxelKey;
     return pack_key_unchecked(static_cast<std::int32_t>(sx), static_cast<std::int32_t>(sy),
                               static_cast<std::int32_t>(sz));
   }
@@ -466,12 +455,14 @@ class SurfelMap {
   }
 
   static constexpr std::uint32_t kNoCell = std::numeric_limits<std::uint32_t>::max();
+  static_assert(kNoCell == fastlo::detail::BrickIndex::kNone, "kNoCell marks an absent cell");
 
   /// Counts n points of the given mean into level-0 voxel vkey (voxel_key_of their position;
   /// creating the voxel and its cell when new) and returns the cell's stats index; kNoCell when
-  /// the voxel is full or vkey is kEmpty, out of the key range (the points are then ignored).
+  /// the voxel is full or vkey is kNoVoxelKey, out of the key range (the points are then
+  /// ignored).
   std::uint32_t count_into_voxel(std::uint64_t vkey, double n, const Vec3f& mean) {
-    if (vkey == VoxelTable::kEmpty) return kNoCell;
+    if (vkey == kNoVoxelKey) return kNoCell;
     if (Voxel* found = voxels_.find(vkey)) {
       Voxel& v = *found;
       if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return kNoCell;
@@ -500,43 +491,16 @@ class SurfelMap {
     }
   }
 
-  // Level-1 cells live in bricks of 4 x 4 x 4 (detail::surfel::Brick): a hash table maps a
-  // brick's key to its block of cell indices, and a cell's statistics and surfel sit at that
-  // index in two dense arrays. A cell and its neighbours mostly share one brick, so a lookup
-  // touches a brick table 16-64 times smaller than a table of cells would be, and neighbouring
-  // queries share its cache lines (a table of cells, hashed, scatters them: on real6 its
-  // lookups were half of registration's time).
-  static_assert((-5 >> 2) == -2, "arithmetic right shift (floor division by 4) is assumed");
-  static std::uint64_t brick_key(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
-    return pack_key_unchecked(cx >> 2, cy >> 2, cz >> 2);
-  }
-  static std::size_t brick_slot(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
-    return static_cast<std::size_t>((cx & 3) | ((cy & 3) << 2) | ((cz & 3) << 4));
-  }
-
   /// Index (into stats_ and surfels_) of level-1 cell (cx, cy, cz), or kNoCell. The
   /// coordinates must lie in the key range.
   std::uint32_t cell_index(std::int32_t cx, std::int32_t cy, std::int32_t cz) const {
-    const std::uint32_t* b = bricks_.find(brick_key(cx, cy, cz));
-    return b ? brick_data_[*b].cell[brick_slot(cx, cy, cz)] : kNoCell;
+    return cell_index_.find(cx, cy, cz);
   }
 
   /// Stats index of level-1 cell (cx, cy, cz), creating the cell (and its tile entry) if new.
   std::uint32_t cell_for(std::int32_t cx, std::int32_t cy, std::int32_t cz) {
-    const auto [bp, new_brick] = bricks_.insert(brick_key(cx, cy, cz));
-    if (new_brick) {
-      if (!free_bricks_.empty()) {
-        *bp = free_bricks_.back();
-        free_bricks_.pop_back();
-        brick_data_[*bp] = Brick{};
-      } else {
-        *bp = static_cast<std::uint32_t>(brick_data_.size());
-        brick_data_.emplace_back();
-      }
-    }
-    Brick& brick = brick_data_[*bp];
-    std::uint32_t& slot = brick.cell[brick_slot(cx, cy, cz)];
-    if (slot != kNoCell) return slot;
+    const auto [slot, inserted] = cell_index_.insert(cx, cy, cz);
+    if (!inserted) return *slot;
     std::uint32_t si;
     if (!free_stats_.empty()) {
       si = free_stats_.back();
@@ -548,8 +512,7 @@ class SurfelMap {
       stats_.emplace_back();
       surfels_.emplace_back();
     }
-    slot = si;
-    ++brick.count;
+    *slot = si;
     const std::uint64_t ckey = pack_key_unchecked(cx, cy, cz);
     CellStats& st = stats_[si];
     st.origin = Vec3d(cx, cy, cz) * cell_size_;
@@ -723,22 +686,13 @@ class SurfelMap {
 
   void erase_cell(std::uint64_t ckey) {
     const VoxelKey c = unpack_key(ckey);
-    std::uint32_t* b = bricks_.find(brick_key(c.x, c.y, c.z));
-    if (!b) return;
-    Brick& brick = brick_data_[*b];
-    std::uint32_t& slot = brick.cell[brick_slot(c.x, c.y, c.z)];
-    if (slot == kNoCell) return;
-    const std::uint32_t si = slot;
+    const std::uint32_t si = cell_index_.erase(c.x, c.y, c.z);
+    if (si == kNoCell) return;
     const std::int32_t f = cfg_.cell_factor;
     for (std::int32_t dx = 0; dx < f; ++dx)
       for (std::int32_t dy = 0; dy < f; ++dy)
         for (std::int32_t dz = 0; dz < f; ++dz)
           voxels_.erase(pack_key_unchecked(c.x * f + dx, c.y * f + dy, c.z * f + dz));
-    slot = kNoCell;
-    if (--brick.count == 0) {
-      free_bricks_.push_back(*b);
-      bricks_.erase(brick_key(c.x, c.y, c.z));
-    }
     stats_[si].live = false;
     stats_[si].dirty = false;
     free_stats_.push_back(si);
@@ -748,14 +702,12 @@ class SurfelMap {
   double inv_v0_ = 2.0, cell_size_ = 1.5, inv_cell_ = 1.0 / 1.5, inv_tile_ = 1.0 / 32.0;
   double margin_frac_ = 0.2;
   VoxelTable voxels_;
-  // Level-1 cells: statistics and surfels at one index (dense, reused after pruning through
-  // free_stats_), found through bricks_ (brick key -> index into brick_data_).
+  // Level-1 cells: statistics and surfel at one index (dense; free ones, reused, in
+  // free_stats_), found through the brick index.
+  fastlo::detail::BrickIndex cell_index_;
   std::vector<CellStats> stats_;
   std::vector<Surfel> surfels_;
   std::vector<std::uint32_t> free_stats_;
-  fastlo::detail::VoxelHashMap<std::uint32_t> bricks_;
-  std::vector<Brick> brick_data_;
-  std::vector<std::uint32_t> free_bricks_;
   std::vector<std::uint32_t> dirty_;
   std::vector<std::uint32_t> fallback_;  // refit_dirty scratch
   std::vector<std::uint64_t> block_keys_;  // insert_moments scratch
