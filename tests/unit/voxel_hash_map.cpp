@@ -161,9 +161,15 @@ TEST_CASE("BrickIndex: insert, find, erase agree with std::unordered_map", "[det
   ref.clear();
   CHECK(b.empty());
   check_all();
-  for (int i = 0; i < 50; ++i) *b.insert(i - 25, 2 * i - 50, -i).first = static_cast<std::uint32_t>(i);
+  for (std::uint32_t i = 0; i < 50; ++i) {
+    const int c = static_cast<int>(i);
+    *b.insert(c - 25, 2 * c - 50, -c).first = i;
+  }
   CHECK(b.size() == 50);
-  for (int i = 0; i < 50; ++i) CHECK(b.find(i - 25, 2 * i - 50, -i) == static_cast<std::uint32_t>(i));
+  for (std::uint32_t i = 0; i < 50; ++i) {
+    const int c = static_cast<int>(i);
+    CHECK(b.find(c - 25, 2 * c - 50, -c) == i);
+  }
   CHECK(b.find(-26, 0, 0) == BrickIndex::kNone);
   b.clear();
   CHECK(b.empty());
