@@ -278,7 +278,7 @@ class SurfelMap {
 
  private:
   /// match() without (cache null) or with a cache: the same planes, tested in the same order, so
-  /// the same answer. Without one the planes are read in place from the cell table.
+  /// the same answer. Without one the planes are read in place from the surfel array.
   bool find_plane(const Vec3f& qf, PlaneMatch& out, MatchCache* cache) const {
     using Plane = MatchCache::Plane;
     const Vec3d q = qf.cast<double>();
