@@ -224,6 +224,9 @@ class SurfelMap {
     static constexpr std::uint8_t kNoFaces = 0xff;  // nb holds nothing yet
     std::uint64_t key = kNoVoxelKey;  // the own cell's (none yet: kNoVoxelKey)
     std::uint8_t faces = kNoFaces;    // the neighbours in nb: 2 bits an axis (0 none, 1 -, 2 +)
+    // Neither the own cell nor any of its six face neighbours answers (planar or weak): no
+    // query in this cell can match, whatever faces it lies near. Two thirds of real6's queries.
+    bool barren = false;
     Plane own;
     Plane nb[3];  // x, y, z
   };
@@ -341,7 +344,18 @@ class SurfelMap {
         cache->key = key;
         cache->faces = MatchCache::kNoFaces;
         load(surfel_of(kx, ky, kz), cache->own);
+        auto answers = [&](std::int32_t x, std::int32_t y, std::int32_t z) {
+          const Surfel* s = surfel_of(x, y, z);
+          return s && (s->planar || s->weak);
+        };
+        cache->barren = !cache->own.planar && !cache->own.weak && !answers(kx - 1, ky, kz) &&
+                        !answers(kx + 1, ky, kz) && !answers(kx, ky - 1, kz) &&
+                        !answers(kx, ky + 1, kz) && !answers(kx, ky, kz - 1) &&
+                        !answers(kx, ky, kz + 1);
       }
+      // Without a cache the same query probes only cells among these seven, finds nothing,
+      // and returns false too.
+      if (cache->barren) return false;
       probe_plane(cache->own, std::numeric_limits<double>::infinity());
     } else {
       probe_surfel(surfel_of(kx, ky, kz), std::numeric_limits<double>::infinity());
