@@ -13,7 +13,6 @@
 /// Coordinates must lie in the packed-key range (core/voxel_key.hpp). Values are the caller's;
 /// kNone marks an absent cell and must not be stored.
 #include <fastlo/core/voxel_key.hpp>
-#include <fastlo/detail/prefetch.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <array>
@@ -93,11 +92,6 @@ class BrickIndex {
       free_.push_back(b);
     }
     return old;
-  }
-
-  /// Start loading the hash slot of cell (x, y, z)'s brick into the cache.
-  void prefetch(std::int32_t x, std::int32_t y, std::int32_t z) const {
-    table_.prefetch(brick_key(x, y, z));
   }
 
  private:
