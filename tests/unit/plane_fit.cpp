@@ -2,8 +2,10 @@
 // The closed-form 3x3 eigen solver behind fit_plane_from_moments, against a long-double
 // reference (Eigen's iterative solver on the same matrix) and against Eigen's own closed form
 // (computeDirect), which it replaced: no less accurate where it answers, and it declines the
-// matrices whose smallest eigenvector it cannot determine.
+// matrices whose smallest eigenvector it cannot determine. Also the frame pass's moment sums
+// (detail::MomentSum) against VoxelMoments::add.
 #include <fastlo/core/plane.hpp>
+#include <fastlo/detail/moment_sum.hpp>
 
 #include <catch2/catch.hpp>
 
@@ -174,5 +176,62 @@ TEST_CASE("fit_plane_from_moments: planes, lines and single points", "[plane]") 
     CHECK_FALSE(fastlo::fit_plane_from_moments(n, sum, outer).valid);
     moments({Vec3d(0.0, 0.0, 0.0), Vec3d(1.0, 0.0, 0.0)}, n, sum, outer);
     CHECK_FALSE(fastlo::fit_plane_from_moments(n, sum, outer).valid);
+  }
+}
+
+TEST_CASE("MomentSum sums a run of points as VoxelMoments::add does", "[plane]") {
+  std::mt19937_64 rng(11);
+  auto add_all = [](fastlo::VoxelMoments m, const std::vector<Eigen::Vector3f>& pts,
+                    fastlo::VoxelMoments& by_add, fastlo::VoxelMoments& by_sum) {
+    by_add = m;
+    for (const Eigen::Vector3f& p : pts) by_add.add(p);
+    fastlo::detail::MomentSum s(m);
+    for (const Eigen::Vector3f& p : pts) s.add(p.x(), p.y(), p.z());
+    CHECK(s.count() == by_add.n);
+    s.store(by_sum);
+  };
+  // Moments already holding points, then a run added to them.
+  fastlo::VoxelMoments start;
+  start.anchor = Eigen::Vector3f(12.5f, -3.25f, 0.75f);
+  start.n = 3.0f;
+  start.sum = Eigen::Vector3f(0.25f, -0.5f, 0.125f);
+  for (int k = 0; k < 6; ++k) start.xx[k] = 0.0625f * static_cast<float>(k + 1);
+  fastlo::VoxelMoments by_add, by_sum;
+  SECTION("points on a 1/16 m grid: every sum and product is exact, so the bits agree") {
+    std::uniform_int_distribution<int> cell(-8, 8);
+    std::vector<Eigen::Vector3f> pts;
+    for (int i = 0; i < 37; ++i)
+      pts.push_back(start.anchor + Eigen::Vector3f(static_cast<float>(cell(rng)),
+                                                   static_cast<float>(cell(rng)),
+                                                   static_cast<float>(cell(rng))) /
+                                       16.0f);
+    add_all(start, pts, by_add, by_sum);
+    CHECK(by_sum.n == 40.0f);
+    CHECK(by_sum.anchor == start.anchor);
+    CHECK(by_sum.sum == by_add.sum);
+    for (int k = 0; k < 6; ++k) CHECK(by_sum.xx[k] == by_add.xx[k]);
+  }
+  SECTION("random points: the same moments to float rounding, against a double reference") {
+    std::normal_distribution<float> g(0.0f, 0.2f);
+    std::vector<Eigen::Vector3f> pts;
+    for (int i = 0; i < 50; ++i)
+      pts.push_back(start.anchor + Eigen::Vector3f(g(rng), g(rng), 0.1f * g(rng)));
+    add_all(start, pts, by_add, by_sum);
+    Eigen::Vector3d sum = start.sum.cast<double>();
+    double xx[6];
+    for (int k = 0; k < 6; ++k) xx[k] = start.xx[k];
+    constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
+    for (const Eigen::Vector3f& p : pts) {
+      const Eigen::Vector3d d = (p - start.anchor).cast<double>();
+      sum += d;
+      for (int k = 0; k < 6; ++k) xx[k] += d[kRow[k]] * d[kCol[k]];
+    }
+    CHECK(by_sum.n == 53.0f);
+    CHECK((by_sum.sum.cast<double>() - sum).norm() < 1e-5);
+    CHECK((by_add.sum.cast<double>() - sum).norm() < 1e-5);
+    for (int k = 0; k < 6; ++k) {
+      CHECK(std::abs(by_sum.xx[k] - xx[k]) < 1e-5);
+      CHECK(std::abs(by_sum.xx[k] - by_add.xx[k]) < 1e-5);
+    }
   }
 }

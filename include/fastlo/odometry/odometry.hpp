@@ -18,6 +18,7 @@
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/correspondence/concept.hpp>
 #include <fastlo/correspondence/surfel_map.hpp>
+#include <fastlo/detail/moment_sum.hpp>
 #include <fastlo/detail/prefetch.hpp>
 #include <fastlo/detail/voxel_index_table.hpp>
 #include <fastlo/detail/voxel_keys.hpp>
@@ -414,9 +415,10 @@ class Odometry {
         if (r + kProbe < nruns) probe(runs_[r + kProbe], pts);
         if constexpr (with_moments) {
           const Run& run = runs_[r];
-          VoxelMoments& m = moments_[run.slot];
-          for (std::size_t i = run.begin; keys_[i] == run.key && m.n < moment_cap; ++i)
-            m.add(Vec3f(point::x(pts[i]), point::y(pts[i]), point::z(pts[i])));
+          detail::MomentSum m(moments_[run.slot]);
+          for (std::size_t i = run.begin; keys_[i] == run.key && m.count() < moment_cap; ++i)
+            m.add(point::x(pts[i]), point::y(pts[i]), point::z(pts[i]));
+          m.store(moments_[run.slot]);
         }
       }
     }
