@@ -295,8 +295,12 @@ TEST_CASE("kdtree_plane: planes refreshed over many keyframes are the k-NN fits 
   // unbounded when points were pruned) when a new point lands in its k-NN ball. Queried at the
   // map point itself, match() returns that point's plane; it must be the brute-force k-NN fit
   // of the final map. The second pass's origin prunes the far side of the scene, so
-  // neighbourhoods lose points too.
+  // neighbourhoods lose points too. k = 5 refits from the points' neighbour lists (lists that
+  // may name a pruned point are dropped for a search), k = 12 (above kMaxListK) by searches.
+  const int k = GENERATE(5, 12);
+  CAPTURE(k);
   KdTreePlaneMap::Config cfg;
+  cfg.k = k;
   cfg.chunk_size = 2.0;
   cfg.rebuild_pending = 8;
   cfg.max_range = 14.0;
@@ -325,8 +329,9 @@ TEST_CASE("kdtree_plane: planes refreshed over many keyframes are the k-NN fits 
         std::abs(m.residual(f.centroid)) < 1e-4)
       ++agree;
   }
-  // 99.6 % agree (1590 of 1597). Stale neighbours looked for among the new point's k nearest
-  // only: 92 %; not refitted: 21 %; refitted within less than the old k-th distance: 82 %.
+  // 99.6 % agree (k = 5: 1590 of 1597, the same with lists as with searches; k = 12: 1578 of
+  // 1583). Stale neighbours looked for among the new point's k nearest only: 92 %; not
+  // refitted: 21 %; refitted within less than the old k-th distance: 82 %.
   CAPTURE(checked, agree);
   CHECK(checked > 1000);
   CHECK(agree >= 0.98 * checked);

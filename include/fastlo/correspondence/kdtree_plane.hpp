@@ -18,8 +18,12 @@
 ///   leaf order (nanoflann's public vAcc becomes the identity), so a leaf is contiguous memory.
 /// - Planes are cached per map point (`cache_planes`, default): at insert time every new point
 ///   gets its k-NN plane, and every older point whose k-NN ball the new point entered (found
-///   among the new point's own k neighbours, using the cached k-th neighbour distance) is
-///   refitted. match() is then one bounded 1-NN search plus a table read. With
+///   among the new point's own 2k neighbours, using the cached k-th neighbour distance) is
+///   refitted. For k <= kMaxListK every point keeps its k nearest (positions and distances, 16
+///   bytes each): the new point is merged into that list and the plane refitted from it, with
+///   no search (the searches were half of a KITTI keyframe's map update). Lists that may name
+///   a pruned point are dropped, and those points are refitted by a bounded search instead.
+///   match() is then one bounded 1-NN search plus a table read. With
 ///   `cache_planes = false` match() runs the k-NN search and the 3x3 eigen solve
 ///   (fit_plane_from_moments) itself: exact for the query, ~3x slower.
 ///
@@ -122,8 +126,18 @@ struct CachedPlane {
   float reach2 = 0.0f;
   std::uint8_t state = 0;
   std::uint8_t planar = 1;  // 0: a weak plane (KdTreePlaneMapConfig::weak_weight)
+  /// Entries of the point's neighbour list (Chunk::nbrs), or kNoList: none kept, or one that
+  /// may name a pruned point.
+  std::uint8_t listed = 0xff;
 };
 enum PlaneState : std::uint8_t { kFitted = 0, kNew = 1, kFresh = 2, kStale = 3 };
+inline constexpr std::uint8_t kNoList = 0xff;
+
+/// One entry of a map point's neighbour list: a neighbour and its squared distance.
+struct Neighbour {
+  Vec3f p;
+  float d2;
+};
 
 /// nanoflann dataset adaptor over the indexed prefix of a chunk's points.
 struct ChunkCloud {
@@ -146,6 +160,9 @@ struct Chunk {
   /// [0, built) in tree leaf order, [built, size) the unindexed tail.
   Cloud points;
   std::vector<CachedPlane> planes;
+  /// Point i's k nearest (nearest first) at nbrs[i * k, i * k + planes[i].listed), when the map
+  /// keeps neighbour lists (KdTreePlaneMap::kMaxListK).
+  std::vector<Neighbour> nbrs;
   std::uint32_t built = 0;
   Vec3f lo = Vec3f::Constant(std::numeric_limits<float>::max());
   Vec3f hi = Vec3f::Constant(std::numeric_limits<float>::lowest());
@@ -263,6 +280,9 @@ class KdTreePlaneMap {
   using Config = KdTreePlaneMapConfig;
   /// Upper bound on Config::k (fixed-size result sets keep match() allocation-free).
   static constexpr int kMaxK = 32;
+  /// With cache_planes and k up to this, every map point keeps its k nearest neighbours
+  /// (16 bytes each), so that a new point entering its k-NN ball refits it without a search.
+  static constexpr int kMaxListK = 8;
 
   explicit KdTreePlaneMap(const Config& cfg = {}) : cfg_(cfg) {
     auto fail = [](const std::string& what) {
@@ -290,6 +310,7 @@ class KdTreePlaneMap {
     if (chunk_edge_ < cfg_.max_neighbor_distance)
       fail("chunk_size (rounded to whole voxels) must be >= max_neighbor_distance");
     radius2_ = static_cast<float>(cfg_.max_neighbor_distance * cfg_.max_neighbor_distance);
+    list_k_ = cfg_.cache_planes && cfg_.k <= kMaxListK ? cfg_.k : 0;
   }
 
   KdTreePlaneMap(const KdTreePlaneMap&) = delete;
@@ -494,19 +515,26 @@ class KdTreePlaneMap {
   /// the neighbourhood passes the planarity test. Sets reach2 either way.
   template <int N>
   bool fit(const KnnSet<N>& knn, CachedPlane& pl) const {
+    Vec3f p[N];
+    for (int j = 0; j < knn.count; ++j) p[j] = knn.chunk[j]->points[knn.index[j]];
+    return fit_points(p, knn.count, knn.count < cfg_.k ? radius2_ : knn.d2[cfg_.k - 1], pl);
+  }
+
+  /// fit() of the count points p, nearest first, whose k-th lies at squared distance reach2.
+  bool fit_points(const Vec3f* p, int count, float reach2, CachedPlane& pl) const {
     pl.quality = -1.0f;
-    pl.reach2 = knn.count < cfg_.k ? radius2_ : knn.d2[cfg_.k - 1];
-    if (knn.count < cfg_.k) return false;
+    pl.reach2 = reach2;
+    if (count < cfg_.k) return false;
     // Moments relative to the nearest neighbour keep float-sized world coordinates exact.
-    const Vec3d ref = knn.chunk[0]->points[knn.index[0]].template cast<double>();
+    const Vec3d ref = p[0].cast<double>();
     Vec3d sum = Vec3d::Zero();
     Mat3d outer = Mat3d::Zero();
-    for (int j = 0; j < knn.count; ++j) {
-      const Vec3d d = knn.chunk[j]->points[knn.index[j]].template cast<double>() - ref;
+    for (int j = 0; j < count; ++j) {
+      const Vec3d d = p[j].cast<double>() - ref;
       sum += d;
       outer.noalias() += d * d.transpose();
     }
-    const PlaneFit f = fit_plane_from_moments(static_cast<double>(knn.count), sum, outer);
+    const PlaneFit f = fit_plane_from_moments(static_cast<double>(count), sum, outer);
     if (!f.valid) return false;
     const double planarity = f.planarity();
     const double l0 = f.eigenvalues[0], l1 = f.eigenvalues[1];
@@ -547,10 +575,45 @@ class KdTreePlaneMap {
     fit(knn, c.planes[i]);
   }
 
+  /// Keeps knn's first entries (at most k) as point i's neighbour list.
+  template <int N>
+  void store_list(Chunk& c, std::uint32_t i, const KnnSet<N>& knn) const {
+    const int n = std::min(knn.count, cfg_.k);
+    detail::kdtree_plane::Neighbour* list = c.nbrs.data() + std::size_t{i} * list_k_;
+    for (int j = 0; j < n; ++j) list[j] = {knn.chunk[j]->points[knn.index[j]], knn.d2[j]};
+    c.planes[i].listed = static_cast<std::uint8_t>(n);
+  }
+
+  /// Offers p, at squared distance d2, to point i's neighbour list as KnnSet::addPoint would
+  /// (ties keep the older entry first), and updates reach2. True when p entered the list.
+  bool list_insert(Chunk& c, std::uint32_t i, const Vec3f& p, float d2) const {
+    CachedPlane& pl = c.planes[i];
+    detail::kdtree_plane::Neighbour* list = c.nbrs.data() + std::size_t{i} * list_k_;
+    const int k = cfg_.k;
+    int n = pl.listed;
+    if (!(d2 < (n < k ? radius2_ : list[k - 1].d2))) return false;
+    int j = n < k ? n++ : k - 1;
+    for (; j > 0 && list[j - 1].d2 > d2; --j) list[j] = list[j - 1];
+    list[j] = {p, d2};
+    pl.listed = static_cast<std::uint8_t>(n);
+    pl.reach2 = n < k ? radius2_ : list[k - 1].d2;
+    return true;
+  }
+
+  /// Refit point i's plane from its neighbour list.
+  void refit_from_list(Chunk& c, std::uint32_t i) const {
+    CachedPlane& pl = c.planes[i];
+    const detail::kdtree_plane::Neighbour* list = c.nbrs.data() + std::size_t{i} * list_k_;
+    Vec3f p[kMaxListK];
+    for (int j = 0; j < pl.listed; ++j) p[j] = list[j].p;
+    fit_points(p, pl.listed, pl.reach2, pl);
+  }
+
   void refit_planes() {
     using detail::kdtree_plane::kFitted;
     using detail::kdtree_plane::kFresh;
     using detail::kdtree_plane::kNew;
+    using detail::kdtree_plane::kNoList;
     using detail::kdtree_plane::kStale;
     work_.clear();
     stale_.clear();
@@ -577,20 +640,36 @@ class KdTreePlaneMap {
       knn.count = std::min(found, cfg_.k);  // fit the k nearest, in order
       fit(knn, c->planes[i]);
       c->planes[i].state = kFresh;
+      if (list_k_) store_list(*c, i, knn);
       const Vec3f& p = c->points[i];
       for (int j = 0; j < found; ++j) {
         Chunk* nc = const_cast<Chunk*>(knn.chunk[j]);
-        CachedPlane& np = nc->planes[knn.index[j]];
+        const std::uint32_t ni = knn.index[j];
+        CachedPlane& np = nc->planes[ni];
+        // An older point with a neighbour list takes p into it (and is refitted from it
+        // below); new points' lists and fits already hold every new point.
+        if (list_k_ && np.listed != kNoList && (np.state == kFitted || np.state == kStale)) {
+          if (list_insert(*nc, ni, p, knn.d2[j]) && np.state == kFitted) {
+            np.state = kStale;
+            stale_.emplace_back(nc, ni);
+          }
+          continue;
+        }
         if (np.state != kFitted) continue;
-        if ((nc->points[knn.index[j]] - p).squaredNorm() < np.reach2) {
+        if ((nc->points[ni] - p).squaredNorm() < np.reach2) {
           np.state = kStale;
-          stale_.emplace_back(nc, knn.index[j]);
+          stale_.emplace_back(nc, ni);
         }
       }
     }
     for (auto& [c, i] : work_) c->planes[i].state = kFitted;
     for (auto& [c, i] : stale_) {
-      refit_point(*c, i, knn, c->planes[i].reach2);
+      if (list_k_ && c->planes[i].listed != kNoList) {
+        refit_from_list(*c, i);
+      } else {
+        refit_point(*c, i, knn, c->planes[i].reach2);
+        if (list_k_) store_list(*c, i, knn);
+      }
       c->planes[i].state = kFitted;
     }
   }
@@ -644,6 +723,7 @@ class KdTreePlaneMap {
       CachedPlane pl;
       pl.state = detail::kdtree_plane::kNew;
       last->planes.push_back(pl);
+      if (list_k_) last->nbrs.resize(last->nbrs.size() + static_cast<std::size_t>(list_k_));
       last->expand(p);
       last->touched = true;
       ++size_;
@@ -667,12 +747,20 @@ class KdTreePlaneMap {
     }
     std::copy(scratch_points_.begin(), scratch_points_.end(), c.points.begin());
     std::copy(scratch_planes_.begin(), scratch_planes_.end(), c.planes.begin());
+    if (list_k_) {
+      const std::size_t k = static_cast<std::size_t>(list_k_);
+      scratch_nbrs_.resize(n * k);
+      for (std::size_t i = 0; i < n; ++i)
+        std::copy_n(c.nbrs.begin() + static_cast<std::ptrdiff_t>(order[i] * k), k,
+                    scratch_nbrs_.begin() + static_cast<std::ptrdiff_t>(i * k));
+      std::copy(scratch_nbrs_.begin(), scratch_nbrs_.end(), c.nbrs.begin());
+    }
     for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<std::uint32_t>(i);
   }
 
   void prune(const Vec3d& origin) {
     const double r2 = cfg_.max_range * cfg_.max_range;
-    bool dropped = false;
+    bool dropped = false, removed = false;
     std::size_t keep = 0;
     for (std::size_t ci = 0; ci < chunks_.size(); ++ci) {
       Chunk& c = *chunks_[ci];
@@ -682,13 +770,15 @@ class KdTreePlaneMap {
       if (c.points.empty() || (nearest - origin).squaredNorm() > r2) {
         for (const Vec3f& p : c.points) voxels_.erase(pack_key(voxel_key(p, inv_voxel_)));
         size_ -= c.points.size();
+        removed = removed || !c.points.empty();
         dropped = true;
         continue;
       }
-      if (farthest.squaredNorm() > r2) filter(c, origin, r2);
+      if (farthest.squaredNorm() > r2) removed = filter(c, origin, r2) || removed;
       if (keep != ci) chunks_[keep] = std::move(chunks_[ci]);
       ++keep;
     }
+    if (list_k_ && removed) forget_lists(origin, keep);
     if (!dropped) return;
     chunks_.resize(keep);
     chunk_index_.clear();
@@ -696,8 +786,26 @@ class KdTreePlaneMap {
       chunk_index_.emplace(pack_key(chunks_[ci]->key), static_cast<std::uint32_t>(ci));
   }
 
+  /// Drops the neighbour lists that may name a point just pruned: those of the points within
+  /// max_neighbor_distance of the range sphere (of the first `chunks` chunks). Such a point is
+  /// refitted by a search when a new point next enters its k-NN ball.
+  void forget_lists(const Vec3d& origin, std::size_t chunks) {
+    const double inner = std::max(0.0, cfg_.max_range - cfg_.max_neighbor_distance);
+    const double inner2 = inner * inner;
+    for (std::size_t ci = 0; ci < chunks; ++ci) {
+      Chunk& c = *chunks_[ci];
+      const Vec3d lo = c.lo.cast<double>(), hi = c.hi.cast<double>();
+      const Vec3d farthest = (origin - lo).cwiseAbs().cwiseMax((hi - origin).cwiseAbs());
+      if (!(farthest.squaredNorm() > inner2)) continue;
+      for (std::size_t i = 0; i < c.points.size(); ++i)
+        if ((c.points[i].cast<double>() - origin).squaredNorm() > inner2)
+          c.planes[i].listed = detail::kdtree_plane::kNoList;
+    }
+  }
+
   /// Remove the points of c beyond the range sphere; the chunk is re-indexed from scratch.
-  void filter(Chunk& c, const Vec3d& origin, double r2) {
+  /// True when any was removed.
+  bool filter(Chunk& c, const Vec3d& origin, double r2) {
     std::size_t w = 0;
     const std::size_t n = c.points.size();
     for (std::size_t i = 0; i < n; ++i) {
@@ -707,15 +815,22 @@ class KdTreePlaneMap {
       }
       c.points[w] = c.points[i];
       c.planes[w] = c.planes[i];
+      if (list_k_ && w != i) {
+        const std::size_t k = static_cast<std::size_t>(list_k_);
+        std::copy_n(c.nbrs.begin() + static_cast<std::ptrdiff_t>(i * k), k,
+                    c.nbrs.begin() + static_cast<std::ptrdiff_t>(w * k));
+      }
       ++w;
     }
-    if (w == n) return;
+    if (w == n) return false;
     size_ -= n - w;
     c.points.resize(w);
     c.planes.resize(w);
+    c.nbrs.resize(w * static_cast<std::size_t>(list_k_));
     c.recompute_box();
     c.built = 0;
     c.cloud.data = c.points.data();
+    return true;
   }
 
   Config cfg_;
@@ -723,6 +838,7 @@ class KdTreePlaneMap {
   double chunk_edge_ = 8.0;
   std::int32_t vpc_ = 16;
   float radius2_ = 1.0f;
+  int list_k_ = 0;  // k when the points keep neighbour lists (kMaxListK), else 0
   std::size_t size_ = 0;
   std::vector<std::unique_ptr<Chunk>> chunks_;
   tsl::robin_map<std::uint64_t, std::uint32_t, detail::kdtree_plane::MixHash> chunk_index_;
@@ -734,6 +850,7 @@ class KdTreePlaneMap {
   std::vector<std::pair<Chunk*, std::uint32_t>> work_, stale_;
   Cloud scratch_points_;
   std::vector<CachedPlane> scratch_planes_;
+  std::vector<detail::kdtree_plane::Neighbour> scratch_nbrs_;
 };
 
 }  // namespace fastlo::correspondence
