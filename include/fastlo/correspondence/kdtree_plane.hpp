@@ -588,10 +588,12 @@ class KdTreePlaneMap {
   /// (ties keep the older entry first), and updates reach2. True when p entered the list.
   bool list_insert(Chunk& c, std::uint32_t i, const Vec3f& p, float d2) const {
     CachedPlane& pl = c.planes[i];
+    // reach2 is the list's bound (its k-th distance, or the radius while shorter): most points
+    // offered do not enter, and are turned away without touching the list's cache lines.
+    if (!(d2 < pl.reach2)) return false;
     detail::kdtree_plane::Neighbour* list = c.nbrs.data() + std::size_t{i} * list_k_;
     const int k = cfg_.k;
     int n = pl.listed;
-    if (!(d2 < (n < k ? radius2_ : list[k - 1].d2))) return false;
     int j = n < k ? n++ : k - 1;
     for (; j > 0 && list[j - 1].d2 > d2; --j) list[j] = list[j - 1];
     list[j] = {p, d2};
