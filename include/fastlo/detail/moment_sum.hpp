@@ -8,8 +8,10 @@
 /// point is taken as (1, x, y, z) against (0, anchor)) and one fused multiply-add of two lane
 /// permutations of it (the six products), against ~40 scalar instructions for
 /// VoxelMoments::add. The arithmetic is VoxelMoments::add's, operation for operation, with each
-/// product fused into its sum as GCC and Clang contract it by default (-ffp-contract=fast, or
-/// on for Clang), so the moments are the same bits. Define FASTLO_NO_SIMD for the scalar loop.
+/// product fused into its sum: where the compiler fuses add()'s products too (GCC's default,
+/// -ffp-contract=fast, in the GNU dialects) the moments are the same bits; elsewhere they
+/// differ by float rounding (tests/unit/plane_fit.cpp). Define FASTLO_NO_SIMD for the scalar
+/// loop.
 #include <fastlo/core/plane.hpp>
 
 #if defined(__AVX2__) && defined(__FMA__) && !defined(FASTLO_NO_SIMD)
