@@ -110,7 +110,8 @@ TEST_CASE("VoxelHashMap: the empty marker is never a key, clear and reserve", "[
   for (int i = 0; i < 100; ++i) CHECK(m.find(fastlo::pack_key_unchecked(i, i, i)) != nullptr);
 }
 
-TEST_CASE("BrickIndex: insert, find, erase agree with std::unordered_map", "[detail]") {
+TEST_CASE("BrickIndex: insert, find, erase (and Finder) agree with std::unordered_map",
+          "[detail]") {
   using fastlo::detail::BrickIndex;
   std::mt19937_64 rng(777);
   // Coordinates -6..5 on each axis: bricks -2..1, so floor division and the in-brick slot are
@@ -121,11 +122,16 @@ TEST_CASE("BrickIndex: insert, find, erase agree with std::unordered_map", "[det
   std::unordered_map<std::uint64_t, std::uint32_t> ref;
   auto check_all = [&] {
     REQUIRE(b.size() == ref.size());
+    // A Finder over the whole grid, z fastest: it stays in a brick for up to four lookups,
+    // then moves on (to a brick present or absent).
+    BrickIndex::Finder finder(b);
     for (int x = -6; x <= 5; ++x)
       for (int y = -6; y <= 5; ++y)
         for (int z = -6; z <= 5; ++z) {
           const auto it = ref.find(fastlo::pack_key_unchecked(x, y, z));
-          REQUIRE(b.find(x, y, z) == (it == ref.end() ? BrickIndex::kNone : it->second));
+          const std::uint32_t want = it == ref.end() ? BrickIndex::kNone : it->second;
+          REQUIRE(b.find(x, y, z) == want);
+          REQUIRE(finder.find(x, y, z) == want);
         }
   };
   for (int step = 0; step < 60000; ++step) {

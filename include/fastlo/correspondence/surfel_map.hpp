@@ -599,11 +599,14 @@ class SurfelMap {
   /// Looks up cell si's neighbourhood and prefetches the neighbours' statistics.
   void neighbourhood(std::uint32_t si, Neighbourhood& out) const {
     const VoxelKey c = unpack_key(stats_[si].key);
+    // The 26 neighbours lie in at most 8 bricks, mostly in the cell's own: one hash lookup a
+    // brick (detail::BrickIndex::Finder), not one a neighbour.
+    fastlo::detail::BrickIndex::Finder cells(cell_index_);
     int k = 0;
     for (int dx = -1; dx <= 1; ++dx)
       for (int dy = -1; dy <= 1; ++dy)
         for (int dz = -1; dz <= 1; ++dz, ++k) {
-          const std::uint32_t ni = (dx || dy || dz) ? cell_index(c.x + dx, c.y + dy, c.z + dz) : si;
+          const std::uint32_t ni = (dx || dy || dz) ? cells.find(c.x + dx, c.y + dy, c.z + dz) : si;
           out[k] = ni;
           if (ni != kNoCell && ni != si) {
             // A CellStats spans two cache lines.

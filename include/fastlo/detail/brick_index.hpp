@@ -24,6 +24,8 @@
 namespace fastlo::detail {
 
 class BrickIndex {
+  struct Brick;
+
  public:
   static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
 
@@ -51,6 +53,28 @@ class BrickIndex {
     const std::uint32_t* b = table_.find(brick_key(x, y, z));
     return b ? bricks_[*b].value[slot(x, y, z)] : kNone;
   }
+
+  /// find() for a run of nearby lookups (a cell's neighbours): it remembers the brick it last
+  /// looked up, so that a lookup in the same brick skips the hash table. Valid while the index
+  /// is not changed.
+  class Finder {
+   public:
+    explicit Finder(const BrickIndex& index) : index_(&index) {}
+    std::uint32_t find(std::int32_t x, std::int32_t y, std::int32_t z) {
+      const std::uint64_t key = brick_key(x, y, z);
+      if (key != key_) {
+        key_ = key;
+        const std::uint32_t* b = index_->table_.find(key);
+        brick_ = b ? &index_->bricks_[*b] : nullptr;
+      }
+      return brick_ ? brick_->value[slot(x, y, z)] : kNone;
+    }
+
+   private:
+    const BrickIndex* index_;
+    std::uint64_t key_ = kNoVoxelKey;  // no brick key: packed keys leave the top bit clear
+    const Brick* brick_ = nullptr;
+  };
 
   /// {the value slot of cell (x, y, z), inserted}. When inserted the slot holds kNone and the
   /// caller must store a value in it before the next call. The reference stays valid until the
