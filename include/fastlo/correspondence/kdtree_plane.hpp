@@ -116,6 +116,9 @@ inline std::int32_t floor_div(std::int32_t a, std::int32_t b) {
   return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
 }
 
+/// CachedPlane::listed of a point without a neighbour list.
+inline constexpr std::uint8_t kNoList = 0xff;
+
 /// Plane cached for one map point. quality < 0: no valid plane.
 struct CachedPlane {
   float nx = 0.0f, ny = 0.0f, nz = 1.0f;
@@ -128,10 +131,9 @@ struct CachedPlane {
   std::uint8_t planar = 1;  // 0: a weak plane (KdTreePlaneMapConfig::weak_weight)
   /// Entries of the point's neighbour list (Chunk::nbrs), or kNoList: none kept, or one that
   /// may name a pruned point.
-  std::uint8_t listed = 0xff;
+  std::uint8_t listed = kNoList;
 };
 enum PlaneState : std::uint8_t { kFitted = 0, kNew = 1, kFresh = 2, kStale = 3 };
-inline constexpr std::uint8_t kNoList = 0xff;
 
 /// One entry of a map point's neighbour list: a neighbour and its squared distance.
 struct Neighbour {
@@ -763,15 +765,19 @@ class KdTreePlaneMap {
     for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<std::uint32_t>(i);
   }
 
+  /// Squared distance from origin to the farthest corner of c's bounding box.
+  static double farthest2(const Chunk& c, const Vec3d& origin) {
+    const Vec3d lo = c.lo.cast<double>(), hi = c.hi.cast<double>();
+    return (origin - lo).cwiseAbs().cwiseMax((hi - origin).cwiseAbs()).squaredNorm();
+  }
+
   void prune(const Vec3d& origin) {
     const double r2 = cfg_.max_range * cfg_.max_range;
     bool dropped = false, removed = false;
     std::size_t keep = 0;
     for (std::size_t ci = 0; ci < chunks_.size(); ++ci) {
       Chunk& c = *chunks_[ci];
-      const Vec3d lo = c.lo.cast<double>(), hi = c.hi.cast<double>();
-      const Vec3d nearest = origin.cwiseMax(lo).cwiseMin(hi);
-      const Vec3d farthest = (origin - lo).cwiseAbs().cwiseMax((hi - origin).cwiseAbs());
+      const Vec3d nearest = origin.cwiseMax(c.lo.cast<double>()).cwiseMin(c.hi.cast<double>());
       if (c.points.empty() || (nearest - origin).squaredNorm() > r2) {
         for (const Vec3f& p : c.points) voxels_.erase(pack_key(voxel_key(p, inv_voxel_)));
         size_ -= c.points.size();
@@ -779,7 +785,7 @@ class KdTreePlaneMap {
         dropped = true;
         continue;
       }
-      if (farthest.squaredNorm() > r2) removed = filter(c, origin, r2) || removed;
+      if (farthest2(c, origin) > r2) removed = filter(c, origin, r2) || removed;
       if (keep != ci) chunks_[keep] = std::move(chunks_[ci]);
       ++keep;
     }
@@ -799,9 +805,7 @@ class KdTreePlaneMap {
     const double inner2 = inner * inner;
     for (std::size_t ci = 0; ci < chunks; ++ci) {
       Chunk& c = *chunks_[ci];
-      const Vec3d lo = c.lo.cast<double>(), hi = c.hi.cast<double>();
-      const Vec3d farthest = (origin - lo).cwiseAbs().cwiseMax((hi - origin).cwiseAbs());
-      if (!(farthest.squaredNorm() > inner2)) continue;
+      if (!(farthest2(c, origin) > inner2)) continue;
       for (std::size_t i = 0; i < c.points.size(); ++i)
         if ((c.points[i].cast<double>() - origin).squaredNorm() > inner2)
           c.planes[i].listed = detail::kdtree_plane::kNoList;
