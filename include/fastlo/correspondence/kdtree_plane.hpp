@@ -755,12 +755,15 @@ class KdTreePlaneMap {
       // Only kept lists move: a new point has none yet (a map's first frame has no other).
       const std::size_t k = static_cast<std::size_t>(list_k_);
       scratch_nbrs_.resize(n * k);
+      bool any = false;
       for (std::size_t i = 0; i < n; ++i)
-        if (scratch_planes_[i].listed != detail::kdtree_plane::kNoList)
+        if (scratch_planes_[i].listed != detail::kdtree_plane::kNoList) {
           std::copy_n(c.nbrs.begin() + static_cast<std::ptrdiff_t>(order[i] * k),
                       scratch_planes_[i].listed,
                       scratch_nbrs_.begin() + static_cast<std::ptrdiff_t>(i * k));
-      std::copy(scratch_nbrs_.begin(), scratch_nbrs_.end(), c.nbrs.begin());
+          any = true;
+        }
+      if (any) std::copy(scratch_nbrs_.begin(), scratch_nbrs_.end(), c.nbrs.begin());
     }
     for (std::size_t i = 0; i < n; ++i) order[i] = static_cast<std::uint32_t>(i);
   }
