@@ -10,6 +10,7 @@
 
 #include <catch2/catch.hpp>
 
+#include <array>
 #include <cstdint>
 #include <random>
 #include <unordered_map>
@@ -132,6 +133,16 @@ TEST_CASE("BrickIndex: insert, find, erase (and Finder) agree with std::unordere
           const std::uint32_t want = it == ref.end() ? BrickIndex::kNone : it->second;
           REQUIRE(b.find(x, y, z) == want);
           REQUIRE(finder.find(x, y, z) == want);
+          // find_faces: the cell and its six face neighbours, across brick faces too.
+          std::array<std::uint32_t, 7> faces;
+          b.find_faces(x, y, z, faces);
+          REQUIRE(faces[0] == want);
+          for (int d = 0; d < 3; ++d)
+            for (int s = 0; s < 2; ++s) {
+              int n[3] = {x, y, z};
+              n[d] += s ? 1 : -1;
+              REQUIRE(faces[1 + 2 * d + s] == b.find(n[0], n[1], n[2]));
+            }
         }
   };
   for (int step = 0; step < 60000; ++step) {
@@ -181,4 +192,23 @@ TEST_CASE("BrickIndex: insert, find, erase (and Finder) agree with std::unordere
   CHECK(b.empty());
   CHECK(b.find(0, 0, 0) == BrickIndex::kNone);
   CHECK(b.insert(0, 0, 0).second);
+  // find_faces at the ends of the key range: the neighbour beyond it is absent, not wrapped.
+  using fastlo::kKeyMax;
+  using fastlo::kKeyMin;
+  *b.insert(0, 0, 0).first = 7;
+  *b.insert(kKeyMax, 0, 0).first = 1;
+  *b.insert(kKeyMax - 1, 0, 0).first = 2;
+  *b.insert(kKeyMin, 0, 0).first = 3;
+  *b.insert(kKeyMin + 1, 0, 0).first = 4;
+  std::array<std::uint32_t, 7> f;
+  b.find_faces(kKeyMax, 0, 0, f);
+  CHECK(f == std::array<std::uint32_t, 7>{1, 2, BrickIndex::kNone, BrickIndex::kNone,
+                                          BrickIndex::kNone, BrickIndex::kNone, BrickIndex::kNone});
+  b.find_faces(kKeyMin, 0, 0, f);
+  CHECK(f == std::array<std::uint32_t, 7>{3, BrickIndex::kNone, 4, BrickIndex::kNone,
+                                          BrickIndex::kNone, BrickIndex::kNone, BrickIndex::kNone});
+  b.find_faces(0, 0, 1, f);
+  CHECK(f == std::array<std::uint32_t, 7>{BrickIndex::kNone, BrickIndex::kNone, BrickIndex::kNone,
+                                          BrickIndex::kNone, BrickIndex::kNone, 7,
+                                          BrickIndex::kNone});
 }

@@ -227,6 +227,7 @@ class SurfelMap {
     // Neither the own cell nor any of its six face neighbours answers (planar or weak): no
     // query in this cell can match, whatever faces it lies near. Two thirds of real6's queries.
     bool barren = false;
+    std::uint32_t near[6] = {};  // the face neighbours' cells (x-, x+, y-, y+, z-, z+), or kNoCell
     Plane own;
     Plane nb[3];  // x, y, z
   };
@@ -343,15 +344,16 @@ class SurfelMap {
       if (cache->key != key) {
         cache->key = key;
         cache->faces = MatchCache::kNoFaces;
-        load(surfel_of(kx, ky, kz), cache->own);
-        auto answers = [&](std::int32_t x, std::int32_t y, std::int32_t z) {
-          const Surfel* s = surfel_of(x, y, z);
-          return s && (s->planar || s->weak);
-        };
-        cache->barren = !cache->own.planar && !cache->own.weak && !answers(kx - 1, ky, kz) &&
-                        !answers(kx + 1, ky, kz) && !answers(kx, ky - 1, kz) &&
-                        !answers(kx, ky + 1, kz) && !answers(kx, ky, kz - 1) &&
-                        !answers(kx, ky, kz + 1);
+        std::array<std::uint32_t, 7> cells;  // own, then the face neighbours
+        cell_index_.find_faces(kx, ky, kz, cells);
+        load(cells[0] == kNoCell ? nullptr : &surfels_[cells[0]], cache->own);
+        bool answers = cache->own.planar || cache->own.weak;
+        for (int k = 0; k < 6; ++k) {
+          const std::uint32_t ni = cells[1 + k];
+          cache->near[k] = ni;
+          answers = answers || (ni != kNoCell && (surfels_[ni].planar || surfels_[ni].weak));
+        }
+        cache->barren = !answers;
       }
       // Without a cache the same query probes only cells among these seven, finds nothing,
       // and returns false too.
@@ -381,8 +383,11 @@ class SurfelMap {
         const std::uint8_t faces = static_cast<std::uint8_t>(a[0] | (a[1] << 2) | (a[2] << 4));
         if (cache->faces != faces) {
           cache->faces = faces;
-          for (int d = 0; d < 3; ++d)
-            if (a[d]) load(neighbour(d), cache->nb[d]);
+          for (int d = 0; d < 3; ++d) {
+            if (!a[d]) continue;
+            const std::uint32_t ni = cache->near[2 * d + (a[d] == 2u ? 1 : 0)];
+            load(ni == kNoCell ? nullptr : &surfels_[ni], cache->nb[d]);
+          }
         }
       }
       for (int d = 0; d < 3; ++d) {

@@ -54,6 +54,30 @@ class BrickIndex {
     return b ? bricks_[*b].value[slot(x, y, z)] : kNone;
   }
 
+  /// The values of cell (x, y, z) and of its six face neighbours, in the order self, x - 1,
+  /// x + 1, y - 1, y + 1, z - 1, z + 1 (kNone where absent or outside the key range). A
+  /// neighbour in the cell's own brick (three of the six, on average) costs no hash lookup.
+  void find_faces(std::int32_t x, std::int32_t y, std::int32_t z,
+                  std::array<std::uint32_t, 7>& out) const {
+    const std::uint32_t* bp = table_.find(brick_key(x, y, z));
+    const Brick* own = bp ? &bricks_[*bp] : nullptr;
+    out[0] = own ? own->value[slot(x, y, z)] : kNone;
+    const std::int32_t c[3] = {x, y, z};
+    for (int d = 0; d < 3; ++d) {
+      for (int s = 0; s < 2; ++s) {
+        std::int32_t n[3] = {x, y, z};
+        n[d] += s ? 1 : -1;
+        std::uint32_t& v = out[1 + 2 * d + s];
+        // Within the brick unless the step crosses its face (c[d] & 3 at 0 going down, 3 up).
+        if ((c[d] & 3) != (s ? 3 : 0)) {
+          v = own ? own->value[slot(n[0], n[1], n[2])] : kNone;
+        } else {
+          v = n[d] < kKeyMin || n[d] > kKeyMax ? kNone : find(n[0], n[1], n[2]);
+        }
+      }
+    }
+  }
+
   /// find() for a run of nearby lookups (a cell's neighbours): it remembers the brick it last
   /// looked up, so that a lookup in the same brick skips the hash table. Valid while the index
   /// is not changed.
