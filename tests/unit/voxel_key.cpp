@@ -21,6 +21,42 @@ TEST_CASE("voxel keys floor, not truncate", "[voxel_key]") {
   CHECK(voxel_key(Eigen::Vector3f(3.2f, -7.9f, 0.0f), inv) == VoxelKey{6, -16, 0});
 }
 
+TEST_CASE("FloorDivider is floor division, negative keys and int32 extremes included",
+          "[voxel_key]") {
+  // The reference: integer division, corrected towards minus infinity.
+  auto floor_div = [](std::int64_t a, std::int64_t b) {
+    const std::int64_t q = a / b;
+    return (a % b != 0 && a < 0) ? q - 1 : q;
+  };
+  std::mt19937 rng(4242);
+  std::uniform_int_distribution<std::int32_t> any(std::numeric_limits<std::int32_t>::min(),
+                                                  std::numeric_limits<std::int32_t>::max());
+  for (std::int32_t b : {1, 2, 3, 5, 7, 16, 49, 64, 1000, 65536}) {
+    const FloorDivider div(b);
+    INFO("b = " << b);
+    // Every a near zero and near the multiples of b (where a rounding error would show), the
+    // extremes, and random ones.
+    for (std::int32_t a = -5 * b - 3; a <= 5 * b + 3; ++a) REQUIRE(div(a) == floor_div(a, b));
+    for (std::int32_t a : {std::numeric_limits<std::int32_t>::min(),
+                           std::numeric_limits<std::int32_t>::min() + 1, kKeyMin, kKeyMin - 1,
+                           kKeyMax, kKeyMax + 1, std::numeric_limits<std::int32_t>::max() - 1,
+                           std::numeric_limits<std::int32_t>::max()})
+      REQUIRE(div(a) == floor_div(a, b));
+    for (int i = 0; i < 100000; ++i) {
+      const std::int32_t a = any(rng);
+      REQUIRE(div(a) == floor_div(a, b));
+      const std::int32_t m = static_cast<std::int32_t>(a / b * b);  // a multiple of b
+      REQUIRE(div(m) == floor_div(m, b));
+      if (m > std::numeric_limits<std::int32_t>::min()) REQUIRE(div(m - 1) == floor_div(m - 1, b));
+    }
+  }
+  CHECK(FloorDivider(3)(-1) == -1);
+  CHECK(FloorDivider(3)(-3) == -1);
+  CHECK(FloorDivider(3)(-4) == -2);
+  CHECK(FloorDivider(3)(2) == 0);
+  CHECK(FloorDivider(49)(49) == 1);  // 49 * (1.0 / 49) rounds below 1: why the + 1/2
+}
+
 TEST_CASE("pack/unpack round trip over the full range", "[voxel_key]") {
   for (std::int32_t v : {kKeyMin, kKeyMin + 1, -1, 0, 1, 12345, kKeyMax - 1, kKeyMax}) {
     const VoxelKey k{v, -v - 1 >= kKeyMin ? -v - 1 : v, v / 2};

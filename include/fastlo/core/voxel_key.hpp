@@ -54,6 +54,21 @@ inline VoxelKey voxel_key(const Eigen::MatrixBase<Derived>& p, double inv_size) 
   return {f(static_cast<double>(p[0])), f(static_cast<double>(p[1])), f(static_cast<double>(p[2]))};
 }
 
+/// floor(a / b) for a divisor b >= 1 fixed up front (voxels per cell, per chunk), without an
+/// integer division in the hot loops: floor((a + 1/2) / b) computed as (a + 1/2) * (1 / b) in
+/// double. Exact for every int32 a: (a + 1/2) / b lies at least 1/(2b) from an integer, and the
+/// two roundings move it by less than 2^31 / b * 2^-52.
+class FloorDivider {
+ public:
+  explicit FloorDivider(std::int32_t b = 1) : inv_(1.0 / static_cast<double>(b)) {}
+  std::int32_t operator()(std::int32_t a) const {
+    return static_cast<std::int32_t>(std::floor((static_cast<double>(a) + 0.5) * inv_));
+  }
+
+ private:
+  double inv_;
+};
+
 /// Pack an in-range key (no check; hot loops filter with scaled_coord_in_range first).
 inline std::uint64_t pack_key_unchecked(std::int32_t x, std::int32_t y, std::int32_t z) {
   constexpr std::uint64_t m = (std::uint64_t{1} << kKeyBits) - 1;

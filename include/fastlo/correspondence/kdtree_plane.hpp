@@ -111,11 +111,6 @@ struct MixHash {
   }
 };
 
-inline std::int32_t floor_div(std::int32_t a, std::int32_t b) {
-  const std::int32_t q = a / b;
-  return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
-}
-
 /// CachedPlane::listed of a point without a neighbour list.
 inline constexpr std::uint8_t kNoList = 0xff;
 
@@ -308,6 +303,7 @@ class KdTreePlaneMap {
     const double vpc = std::max(1.0, std::round(cfg_.chunk_size / cfg_.voxel_size));
     if (vpc > 65536.0) fail("chunk_size / voxel_size must be <= 65536");
     vpc_ = static_cast<std::int32_t>(vpc);
+    vpc_div_ = FloorDivider(vpc_);
     chunk_edge_ = vpc * cfg_.voxel_size;
     if (chunk_edge_ < cfg_.max_neighbor_distance)
       fail("chunk_size (rounded to whole voxels) must be >= max_neighbor_distance");
@@ -449,9 +445,7 @@ class KdTreePlaneMap {
   void visit(const Vec3f& q, Bound&& bound, Search&& search) const {
     const VoxelKey vk = voxel_key(q, inv_voxel_);
     if (!key_in_range(vk)) return;
-    const std::int32_t cx = detail::kdtree_plane::floor_div(vk.x, vpc_),
-                       cy = detail::kdtree_plane::floor_div(vk.y, vpc_),
-                       cz = detail::kdtree_plane::floor_div(vk.z, vpc_);
+    const std::int32_t cx = vpc_div_(vk.x), cy = vpc_div_(vk.y), cz = vpc_div_(vk.z);
     if (const Chunk* c = find_chunk(cx, cy, cz)) search(*c);
     // Squared distances from q to the lower / upper face on each axis.
     double face[3][3];
@@ -716,9 +710,7 @@ class KdTreePlaneMap {
       if (keys_[i] == VoxelSet::kEmpty || !voxels_.insert(keys_[i]).second) continue;
       const Vec3f& p = pts[i];
       const VoxelKey vk = unpack_key(keys_[i]);
-      const VoxelKey ck{detail::kdtree_plane::floor_div(vk.x, vpc_),
-                        detail::kdtree_plane::floor_div(vk.y, vpc_),
-                        detail::kdtree_plane::floor_div(vk.z, vpc_)};
+      const VoxelKey ck{vpc_div_(vk.x), vpc_div_(vk.y), vpc_div_(vk.z)};
       if (last == nullptr || ck != last_key) {
         last = &chunk_for(ck);
         last_key = ck;
@@ -849,6 +841,7 @@ class KdTreePlaneMap {
   double inv_voxel_ = 2.0;
   double chunk_edge_ = 8.0;
   std::int32_t vpc_ = 16;
+  FloorDivider vpc_div_{16};  // voxel key -> chunk key, per axis (vpc_)
   float radius2_ = 1.0f;
   int list_k_ = 0;  // k when the points keep neighbour lists (kMaxListK), else 0
   std::size_t size_ = 0;

@@ -50,10 +50,6 @@ namespace detail {
 struct MixHash {
   std::size_t operator()(std::uint64_t k) const noexcept { return static_cast<std::size_t>(mix64(k)); }
 };
-inline std::int32_t floor_div(std::int32_t a, std::int32_t b) {
-  const std::int32_t q = a / b;
-  return (a % b != 0 && ((a < 0) != (b < 0))) ? q - 1 : q;
-}
 }  // namespace detail
 
 /// SurfelMap's configuration. Defaults suit KITTI (HDL-64, 10 Hz); see config/mid360 values in
@@ -154,6 +150,7 @@ class SurfelMap {
       throw std::invalid_argument("fastlo::SurfelMap: nonplanar_weight must lie in [0, 1]");
     inv_v0_ = 1.0 / cfg_.voxel_size;
     cell_size_ = cfg_.voxel_size * cfg_.cell_factor;
+    cell_div_ = FloorDivider(cfg_.cell_factor);
     inv_cell_ = 1.0 / cell_size_;
     inv_tile_ = 1.0 / cfg_.tile_size;
     margin_frac_ = std::min(0.5, cfg_.neighbor_margin * inv_cell_);
@@ -490,10 +487,8 @@ class SurfelMap {
       v.count += static_cast<std::uint32_t>(n);
       return v.stats;
     }
-    const std::int32_t f = cfg_.cell_factor;
     const VoxelKey k = unpack_key(vkey);
-    const std::uint32_t si =
-        cell_for(detail::floor_div(k.x, f), detail::floor_div(k.y, f), detail::floor_div(k.z, f));
+    const std::uint32_t si = cell_for(cell_div_(k.x), cell_div_(k.y), cell_div_(k.z));
     Voxel& v = *voxels_.insert(vkey).first;
     v.mean = mean;
     v.count = static_cast<std::uint32_t>(n);
@@ -722,6 +717,7 @@ class SurfelMap {
 
   Config cfg_;
   double inv_v0_ = 2.0, cell_size_ = 1.5, inv_cell_ = 1.0 / 1.5, inv_tile_ = 1.0 / 32.0;
+  FloorDivider cell_div_{3};  // level-0 key -> level-1 key, per axis (cell_factor)
   double margin_frac_ = 0.2;
   VoxelTable voxels_;
   // Level-1 cells: statistics and surfel at one index (dense; free ones, reused, in
