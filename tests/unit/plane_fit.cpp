@@ -10,6 +10,7 @@
 #include <catch2/catch.hpp>
 
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <string>
@@ -233,5 +234,90 @@ TEST_CASE("MomentSum sums a run of points as VoxelMoments::add does", "[plane]")
       CHECK(std::abs(by_sum.xx[k] - xx[k]) < 1e-5);
       CHECK(std::abs(by_sum.xx[k] - by_add.xx[k]) < 1e-5);
     }
+  }
+}
+
+namespace {
+
+/// Whether this translation unit fuses a * b + c into one FMA (GCC's -ffp-contract=fast, the
+/// default of the GNU dialects): then VoxelMoments::transform has the fused roundings that
+/// transform_moments makes explicitly.
+bool contracts_products() {
+  volatile float va = 1.0f + 0x1p-12f, vc = -(1.0f + 0x1p-11f);
+  const float a = va, c = vc;
+  return a * a + c != 0.0f;  // 2^-24 fused, 0 when the product is rounded first
+}
+
+bool same_bits(const fastlo::VoxelMoments& a, const fastlo::VoxelMoments& b) {
+  auto eq = [](float x, float y) { return std::memcmp(&x, &y, sizeof x) == 0; };
+  bool same = eq(a.n, b.n);
+  for (int k = 0; k < 3; ++k) same = same && eq(a.anchor[k], b.anchor[k]) && eq(a.sum[k], b.sum[k]);
+  for (int k = 0; k < 6; ++k) same = same && eq(a.xx[k], b.xx[k]);
+  return same;
+}
+
+}  // namespace
+
+TEST_CASE("transform_moments moves moments as VoxelMoments::transform does", "[plane]") {
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  auto random_moments = [&](float grid) {
+    fastlo::VoxelMoments m;
+    auto q = [&](float v) { return grid > 0.0f ? std::round(v / grid) * grid : v; };
+    m.anchor = Eigen::Vector3f(q(80.0f * u(rng)), q(80.0f * u(rng)), q(5.0f * u(rng)));
+    m.n = 20.0f;
+    for (int i = 0; i < 19; ++i) {
+      const Eigen::Vector3f d(q(0.25f * u(rng)), q(0.25f * u(rng)), q(0.05f * u(rng)));
+      m.sum += d;
+      m.xx[0] += d.x() * d.x();
+      m.xx[1] += d.x() * d.y();
+      m.xx[2] += d.x() * d.z();
+      m.xx[3] += d.y() * d.y();
+      m.xx[4] += d.y() * d.z();
+      m.xx[5] += d.z() * d.z();
+    }
+    return m;
+  };
+  SECTION("a signed axis permutation and a 1/64 m grid: every step exact, the same bits") {
+    Eigen::Matrix3f R;
+    R << 0, -1, 0, 0, 0, 1, -1, 0, 0;  // det = +1
+    const Eigen::Vector3f t(3.5f, -12.25f, 0.125f);
+    std::vector<fastlo::VoxelMoments> a, b;
+    for (int i = 0; i < 200; ++i) a.push_back(random_moments(1.0f / 64.0f));
+    b = a;
+    fastlo::detail::transform_moments(a.data(), a.size(), R, t);
+    for (fastlo::VoxelMoments& m : b) m.transform(R, t);
+    for (std::size_t i = 0; i < a.size(); ++i) REQUIRE(same_bits(a[i], b[i]));
+  }
+  SECTION("random rotations: within float rounding of a double reference; the same bits where "
+          "the compiler fuses transform()'s products") {
+    const bool fused = contracts_products();
+    int checked = 0;
+    for (int trial = 0; trial < 50; ++trial) {
+      const Eigen::Quaternionf qr(u(rng), u(rng), u(rng), u(rng));
+      const Eigen::Matrix3f R = qr.normalized().toRotationMatrix();
+      const Eigen::Vector3f t(50.0f * u(rng), 50.0f * u(rng), 2.0f * u(rng));
+      std::vector<fastlo::VoxelMoments> a, b;
+      for (int i = 0; i < 40; ++i) a.push_back(random_moments(0.0f));
+      const std::vector<fastlo::VoxelMoments> orig = a;
+      b = a;
+      fastlo::detail::transform_moments(a.data(), a.size(), R, t);
+      for (fastlo::VoxelMoments& m : b) m.transform(R, t);
+      const Eigen::Matrix3d Rd = R.cast<double>();
+      for (std::size_t i = 0; i < a.size(); ++i) {
+        if (fused) {
+          REQUIRE(same_bits(a[i], b[i]));
+          ++checked;
+        }
+        const Eigen::Vector3d anchor = Rd * orig[i].anchor.cast<double>() + t.cast<double>();
+        const Eigen::Vector3d sum = Rd * orig[i].sum.cast<double>();
+        const Eigen::Matrix3d xx = Rd * orig[i].outer().cast<double>() * Rd.transpose();
+        REQUIRE(a[i].n == orig[i].n);
+        REQUIRE((a[i].anchor.cast<double>() - anchor).norm() < 1e-4);
+        REQUIRE((a[i].sum.cast<double>() - sum).norm() < 1e-5);
+        REQUIRE((a[i].outer().cast<double>() - xx).norm() < 1e-5);
+      }
+    }
+    if (fused) CHECK(checked == 2000);
   }
 }

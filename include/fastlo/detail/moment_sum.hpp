@@ -14,6 +14,9 @@
 /// loop.
 #include <fastlo/core/plane.hpp>
 
+#include <cstddef>
+#include <type_traits>
+
 #if defined(__AVX2__) && defined(__FMA__) && !defined(FASTLO_NO_SIMD)
 #include <immintrin.h>
 #define FASTLO_MOMENT_SUM_AVX2 1
@@ -73,5 +76,65 @@ class MomentSum {
   VoxelMoments m_;  // a local copy: summing in place would reload it after every point
 };
 #endif
+
+/// m[i].transform(R, t) for i < n, the odometry's move of a frame's voxel moments into the
+/// world (~10k a KITTI keyframe). The same bits as VoxelMoments::transform compiled by GCC
+/// with -ffp-contract=fast (the GNU dialects' default): every 3-term dot product there is
+/// a1 b1, then + a2 b2 and + a0 b0 fused, and so it is here, but a column at a time in
+/// vector registers and only the six products R S R^T needs: ~55 instructions a voxel
+/// against ~110. tests/unit/plane_fit.cpp compares the two bit for bit where they must agree;
+/// without AVX2 and FMA (or with FASTLO_NO_SIMD) this is the loop over transform().
+inline void transform_moments(VoxelMoments* m, std::size_t n, const Eigen::Matrix3f& R,
+                              const Eigen::Vector3f& t) {
+#ifdef FASTLO_MOMENT_SUM_AVX2
+  static_assert(std::is_standard_layout_v<VoxelMoments> && sizeof(VoxelMoments) == 52 &&
+                    offsetof(VoxelMoments, n) == 12 && offsetof(VoxelMoments, sum) == 16 &&
+                    offsetof(VoxelMoments, xx) == 28,
+                "transform_moments assumes VoxelMoments' layout: anchor n sum xx, 13 floats");
+  // Columns of R, lane 3 zero, and each R(j, k) broadcast.
+  const __m128 c0 = _mm_setr_ps(R(0, 0), R(1, 0), R(2, 0), 0.0f);
+  const __m128 c1 = _mm_setr_ps(R(0, 1), R(1, 1), R(2, 1), 0.0f);
+  const __m128 c2 = _mm_setr_ps(R(0, 2), R(1, 2), R(2, 2), 0.0f);
+  const __m128 tv = _mm_setr_ps(t.x(), t.y(), t.z(), 0.0f);
+  __m128 b[3][3];
+  for (int j = 0; j < 3; ++j)
+    for (int k = 0; k < 3; ++k) b[j][k] = _mm_set1_ps(R(j, k));
+  // sum_k c_k v_k in transform()'s order: (c1 v1 + c2 v2) + c0 v0, both adds fused.
+  auto dot3 = [&](__m128 v0, __m128 v1, __m128 v2) {
+    return _mm_fmadd_ps(c0, v0, _mm_fmadd_ps(c2, v2, _mm_mul_ps(c1, v1)));
+  };
+  for (std::size_t i = 0; i < n; ++i) {
+    float* f = reinterpret_cast<float*>(m + i);  // anchor(3) n sum(3) xx(6)
+    const float* xx = f + 7;
+    // The anchor moves by R and t, the sum by R; n (lane 3 of the first load) stays.
+    const __m128 a = dot3(_mm_broadcast_ss(f + 0), _mm_broadcast_ss(f + 1), _mm_broadcast_ss(f + 2));
+    const __m128 s = dot3(_mm_broadcast_ss(f + 4), _mm_broadcast_ss(f + 5), _mm_broadcast_ss(f + 6));
+    // T = R S, a column at a time (S symmetric: column j is xx's row j).
+    const __m128 t0 = dot3(_mm_broadcast_ss(xx + 0), _mm_broadcast_ss(xx + 1), _mm_broadcast_ss(xx + 2));
+    const __m128 t1 = dot3(_mm_broadcast_ss(xx + 1), _mm_broadcast_ss(xx + 3), _mm_broadcast_ss(xx + 4));
+    const __m128 t2 = dot3(_mm_broadcast_ss(xx + 2), _mm_broadcast_ss(xx + 4), _mm_broadcast_ss(xx + 5));
+    // O = T R^T, column j = sum_k T(:, k) R(j, k), in the same order.
+    auto ocol = [&](int j) {
+      return _mm_fmadd_ps(t0, b[j][0], _mm_fmadd_ps(t2, b[j][2], _mm_mul_ps(t1, b[j][1])));
+    };
+    const __m128 o0 = ocol(0), o1 = ocol(1), o2 = ocol(2);
+    alignas(16) float oc[3][4];
+    _mm_store_ps(oc[0], o0);
+    _mm_store_ps(oc[1], o1);
+    _mm_store_ps(oc[2], o2);
+    _mm_storeu_ps(f, _mm_blend_ps(_mm_add_ps(a, tv), _mm_loadu_ps(f), 0x8));  // anchor, n
+    _mm_storeu_ps(f + 4, s);  // the sum; lane 3 (xx[0]) is written next
+    // The upper triangle in xx's order: o00 o01 o02 o11 o12 o22 (O is symmetric).
+    f[7] = oc[0][0];
+    f[8] = oc[1][0];
+    f[9] = oc[2][0];
+    f[10] = oc[1][1];
+    f[11] = oc[2][1];
+    f[12] = oc[2][2];
+  }
+#else
+  for (std::size_t i = 0; i < n; ++i) m[i].transform(R, t);
+#endif
+}
 
 }  // namespace fastlo::detail

@@ -272,7 +272,7 @@ class Odometry {
         const Eigen::Matrix3f R = pose.linear().cast<float>();
         const Eigen::Vector3f t = pose.translation().cast<float>();
         if constexpr (kMapTakesMoments) {
-          for (VoxelMoments& m : moments_) m.transform(R, t);
+          detail::transform_moments(moments_.data(), moments_.size(), R, t);
           map_.insert_moments(moments_, pose.translation());
         } else {
           world_.resize(frame_.size());
