@@ -188,6 +188,32 @@ TEST_CASE("batch voxel keys: the vector path gives the reference keys bit for bi
     for (const PointXYZI& p : pts) v.emplace_back(p.x, p.y, p.z);
     check_batch_keys(v, 2.0, 1.0, 1e4);
   }
+  SECTION("1 m and 0.25 m voxels (edges 1 / 2^k: the float path), crop [1, 100] m") {
+    check_batch_keys(pts, 1.0, 1.0, 1e4);
+    check_batch_keys(pts, 4.0, 1.0, 1e4);
+  }
+  SECTION("points on the crop spheres to a few ulp: decided in double, as the scalar loop") {
+    std::mt19937 g(99);
+    std::uniform_real_distribution<float> dir(-1.0f, 1.0f);
+    std::uniform_int_distribution<int> ulps(-3, 3);
+    std::vector<PointXYZI> shell;
+    for (int i = 0; i < 40000; ++i) {
+      Eigen::Vector3f d(dir(g), dir(g), dir(g));
+      if (d.norm() < 1e-3f) continue;
+      d.normalize();
+      float r = i % 2 ? 100.0f : 1.0f;
+      for (int u = ulps(g); u != 0; u += u > 0 ? -1 : 1)
+        r = std::nextafter(r, u > 0 ? 1e9f : 0.0f);
+      shell.push_back(PointXYZI{r * d.x(), r * d.y(), r * d.z(), 0.0f});
+    }
+    // Axis-aligned ones, where the float and double squares agree exactly.
+    for (float r : {1.0f, 100.0f})
+      for (float v : {std::nextafter(r, 0.0f), r, std::nextafter(r, 1e9f)})
+        shell.push_back(PointXYZI{0.0f, 0.0f, -v, 0.0f});
+    check_batch_keys(shell, 2.0, 1.0, 1e4);
+    check_batch_keys(shell, 4.0, 1.0, 1e4);
+    check_batch_keys(shell, 1.0 / 0.3, 1.0, 1e4);
+  }
   SECTION("fewer than four points: the scalar tail alone") {
     std::vector<PointXYZI> few(pts.begin(), pts.begin() + 3);
     check_batch_keys(few, 2.0, 1.0, 1e4);
