@@ -187,18 +187,23 @@ class SurfelMap {
     constexpr std::size_t kAhead = 8;
     const std::size_t nb = blocks.size();
     block_keys_.resize(nb);
-    for (std::size_t i = 0; i < nb; ++i)
-      block_keys_[i] = voxel_key_of(blocks[i].anchor.cast<double>());
+    block_hashes_.resize(nb);  // each key hashed once for its prefetch and two lookups
     for (std::size_t i = 0; i < nb; ++i) {
-      if (i + kAhead < nb) voxels_.prefetch(block_keys_[i + kAhead]);
+      block_keys_[i] = voxel_key_of(blocks[i].anchor.cast<double>());
+      block_hashes_[i] = mix64(block_keys_[i]);
+    }
+    for (std::size_t i = 0; i < nb; ++i) {
+      if (i + kAhead < nb) voxels_.prefetch_hashed(block_hashes_[i + kAhead]);
       if (i + kAhead / 2 < nb) {
-        if (const Voxel* v = voxels_.find(block_keys_[i + kAhead / 2]))
+        const std::size_t j = i + kAhead / 2;
+        if (const Voxel* v = voxels_.find_hashed(block_keys_[j], block_hashes_[j]))
           fastlo::detail::prefetch(stats_.data() + v->stats);
       }
       const VoxelMoments& b = blocks[i];
       if (!(b.n > 0.0f)) continue;
       const std::array<double, 6> xx = {b.xx[0], b.xx[1], b.xx[2], b.xx[3], b.xx[4], b.xx[5]};
-      add_block(block_keys_[i], b.anchor.cast<double>(), b.n, b.sum.cast<double>(), xx);
+      add_block(block_keys_[i], block_hashes_[i], b.anchor.cast<double>(), b.n,
+                b.sum.cast<double>(), xx);
     }
     refit_dirty();
     prune(sensor_origin);
@@ -428,7 +433,8 @@ class SurfelMap {
 
   /// One point: the same statistics as add_block(p, 1, 0, 0), without the 3x3 moment shift.
   void insert_point(const Vec3d& p) {
-    const std::uint32_t si = count_into_voxel(voxel_key_of(p), 1.0, p.cast<float>());
+    const std::uint64_t vkey = voxel_key_of(p);
+    const std::uint32_t si = count_into_voxel(vkey, mix64(vkey), 1.0, p.cast<float>());
     if (si == kNoCell) return;
     CellStats& st = stats_[si];
     const Vec3d d = p - st.origin;
@@ -445,9 +451,9 @@ class SurfelMap {
 
   /// Add n points with mean anchor + sum / n and second moments `xx` (upper triangle, as
   /// CellStats::xx) about the anchor. vkey = voxel_key_of(anchor).
-  void add_block(std::uint64_t vkey, const Vec3d& anchor, double n, const Vec3d& sum,
-                 const std::array<double, 6>& xx) {
-    const std::uint32_t si = count_into_voxel(vkey, n, (anchor + sum / n).cast<float>());
+  void add_block(std::uint64_t vkey, std::uint64_t vhash, const Vec3d& anchor, double n,
+                 const Vec3d& sum, const std::array<double, 6>& xx) {
+    const std::uint32_t si = count_into_voxel(vkey, vhash, n, (anchor + sum / n).cast<float>());
     if (si == kNoCell) return;
     CellStats& st = stats_[si];
     const Vec3d d = anchor - st.origin;
@@ -477,9 +483,10 @@ class SurfelMap {
   /// creating the voxel and its cell when new) and returns the cell's stats index; kNoCell when
   /// the voxel is full or vkey is kNoVoxelKey, out of the key range (the points are then
   /// ignored).
-  std::uint32_t count_into_voxel(std::uint64_t vkey, double n, const Vec3f& mean) {
+  std::uint32_t count_into_voxel(std::uint64_t vkey, std::uint64_t vhash, double n,
+                                 const Vec3f& mean) {
     if (vkey == kNoVoxelKey) return kNoCell;
-    if (Voxel* found = voxels_.find(vkey)) {
+    if (Voxel* found = voxels_.find_hashed(vkey, vhash)) {
       Voxel& v = *found;
       if (v.count >= static_cast<std::uint32_t>(cfg_.max_points_per_voxel)) return kNoCell;
       const float nf = static_cast<float>(n);
@@ -728,7 +735,8 @@ class SurfelMap {
   std::vector<std::uint32_t> free_stats_;
   std::vector<std::uint32_t> dirty_;
   std::vector<std::uint32_t> fallback_;  // refit_dirty scratch
-  std::vector<std::uint64_t> block_keys_;  // insert_moments scratch
+  std::vector<std::uint64_t> block_keys_;    // insert_moments scratch
+  std::vector<std::uint64_t> block_hashes_;  // mix64 of block_keys_
   tsl::robin_map<std::uint64_t, std::vector<std::uint64_t>, detail::MixHash> tiles_;
 };
 

@@ -48,9 +48,16 @@ class VoxelHashMap {
   Value* find(std::uint64_t key) {
     return const_cast<Value*>(static_cast<const VoxelHashMap&>(*this).find(key));
   }
-  const Value* find(std::uint64_t key) const {
+  const Value* find(std::uint64_t key) const { return find_hashed(key, mix64(key)); }
+
+  /// find() and prefetch() for a caller that keeps h = mix64(key) with its key, so that a
+  /// key prefetched and then looked up (several times) is hashed once.
+  Value* find_hashed(std::uint64_t key, std::uint64_t h) {
+    return const_cast<Value*>(static_cast<const VoxelHashMap&>(*this).find_hashed(key, h));
+  }
+  const Value* find_hashed(std::uint64_t key, std::uint64_t h) const {
     if (size_ == 0 || key == kEmpty) return nullptr;
-    for (std::size_t i = home(key);; i = (i + 1) & mask_) {
+    for (std::size_t i = static_cast<std::size_t>(h) & mask_;; i = (i + 1) & mask_) {
       const Slot& s = slots_[i];
       if (s.key == key) return &s.value;
       if (s.key == kEmpty) return nullptr;
@@ -98,8 +105,9 @@ class VoxelHashMap {
   }
 
   /// Start loading key's home slot into the cache.
-  void prefetch(std::uint64_t key) const {
-    if (!slots_.empty()) detail::prefetch(slots_.data() + home(key));
+  void prefetch(std::uint64_t key) const { prefetch_hashed(mix64(key)); }
+  void prefetch_hashed(std::uint64_t h) const {
+    if (!slots_.empty()) detail::prefetch(slots_.data() + (static_cast<std::size_t>(h) & mask_));
   }
 
   /// f(key, value) for every entry, in slot order.

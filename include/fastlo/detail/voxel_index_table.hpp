@@ -37,16 +37,24 @@ class VoxelIndexTable {
 
   /// Prefetch the slot where a probe for key starts: a caller that knows its next keys early
   /// hides the cache miss of find_or_insert.
-  void prefetch(std::uint64_t key) const {
-    detail::prefetch(slots_.data() + (static_cast<std::size_t>(mix64(key)) & mask_));
-  }
+  void prefetch(std::uint64_t key) const { prefetch_hashed(mix64(key)); }
 
   /// Index stored for key, inserting `value` when the key is new. Returns {index, inserted}.
   std::pair<std::uint32_t, bool> find_or_insert(std::uint64_t key, std::uint32_t value) {
+    return find_or_insert_hashed(key, mix64(key), value);
+  }
+
+  /// prefetch() and find_or_insert() for a caller that keeps h = mix64(key) with its key, so
+  /// that a key prefetched and then probed is hashed once.
+  void prefetch_hashed(std::uint64_t h) const {
+    detail::prefetch(slots_.data() + (static_cast<std::size_t>(h) & mask_));
+  }
+  std::pair<std::uint32_t, bool> find_or_insert_hashed(std::uint64_t key, std::uint64_t h,
+                                                       std::uint32_t value) {
     // Keep the load at most 1/2, whatever the caller's size hint was: a full table would make
     // the probe loop below endless.
     if (2 * (size_ + 1) > slots_.size()) grow();
-    std::size_t i = static_cast<std::size_t>(mix64(key)) & mask_;
+    std::size_t i = static_cast<std::size_t>(h) & mask_;
     while (true) {
       Slot& s = slots_[i];
       if (s.stamp != stamp_) {

@@ -371,8 +371,8 @@ class Odometry {
     double t_min = std::numeric_limits<double>::infinity();
     double t_max = -std::numeric_limits<double>::infinity();
     auto probe = [&](Run& run, const Point* pts) {  // pts: the block's points
-      const auto [slot, inserted] =
-          table_.find_or_insert(run.key, static_cast<std::uint32_t>(frame_.size()));
+      const auto [slot, inserted] = table_.find_or_insert_hashed(
+          run.key, run.hash, static_cast<std::uint32_t>(frame_.size()));
       run.slot = slot;
       if (!inserted) {
         if constexpr (kMapTakesMoments) detail::prefetch(moments_.data() + slot);
@@ -407,11 +407,14 @@ class Odometry {
       invalid += detail::voxel_keys(pts, bn, inv, rmin2, rmax2, keys_.data());
       keys_[bn] = kNoVoxelKey;  // sentinel: every run ends before it
       const std::size_t nruns = detail::run_starts(keys_.data(), bn, starts_.data());
-      for (std::size_t r = 0; r < nruns; ++r) runs_[r] = Run{keys_[starts_[r]], starts_[r], 0};
-      for (std::size_t r = 0; r < kAhead && r < nruns; ++r) table_.prefetch(runs_[r].key);
+      for (std::size_t r = 0; r < nruns; ++r) {
+        const std::uint64_t key = keys_[starts_[r]];
+        runs_[r] = Run{key, mix64(key), starts_[r], 0};
+      }
+      for (std::size_t r = 0; r < kAhead && r < nruns; ++r) table_.prefetch_hashed(runs_[r].hash);
       for (std::size_t r = 0; r < kProbe && r < nruns; ++r) probe(runs_[r], pts);
       for (std::size_t r = 0; r < nruns; ++r) {
-        if (r + kAhead < nruns) table_.prefetch(runs_[r + kAhead].key);
+        if (r + kAhead < nruns) table_.prefetch_hashed(runs_[r + kAhead].hash);
         if (r + kProbe < nruns) probe(runs_[r + kProbe], pts);
         if constexpr (with_moments) {
           const Run& run = runs_[r];
@@ -466,6 +469,7 @@ class Odometry {
   // A run of consecutive input points in one frame voxel (preprocess).
   struct Run {
     std::uint64_t key;
+    std::uint64_t hash;  // mix64(key): the table's prefetch and probe hash once
     std::size_t begin;   // the block's first point not yet added to the voxel's moments
     std::uint32_t slot;  // the voxel's index in frame_ (moments_), once probed
   };
