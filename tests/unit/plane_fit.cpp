@@ -265,17 +265,9 @@ TEST_CASE("transform_moments moves moments as VoxelMoments::transform does", "[p
     fastlo::VoxelMoments m;
     auto q = [&](float v) { return grid > 0.0f ? std::round(v / grid) * grid : v; };
     m.anchor = Eigen::Vector3f(q(80.0f * u(rng)), q(80.0f * u(rng)), q(5.0f * u(rng)));
-    m.n = 20.0f;
-    for (int i = 0; i < 19; ++i) {
-      const Eigen::Vector3f d(q(0.25f * u(rng)), q(0.25f * u(rng)), q(0.05f * u(rng)));
-      m.sum += d;
-      m.xx[0] += d.x() * d.x();
-      m.xx[1] += d.x() * d.y();
-      m.xx[2] += d.x() * d.z();
-      m.xx[3] += d.y() * d.y();
-      m.xx[4] += d.y() * d.z();
-      m.xx[5] += d.z() * d.z();
-    }
+    m.n = 1.0f;  // the anchor
+    for (int i = 0; i < 19; ++i)
+      m.add(m.anchor + Eigen::Vector3f(q(0.25f * u(rng)), q(0.25f * u(rng)), q(0.05f * u(rng))));
     return m;
   };
   SECTION("a signed axis permutation and a 1/64 m grid: every step exact, the same bits") {
@@ -312,7 +304,7 @@ TEST_CASE("transform_moments moves moments as VoxelMoments::transform does", "[p
         const Eigen::Vector3d anchor = Rd * orig[i].anchor.cast<double>() + t.cast<double>();
         const Eigen::Vector3d sum = Rd * orig[i].sum.cast<double>();
         const Eigen::Matrix3d xx = Rd * orig[i].outer().cast<double>() * Rd.transpose();
-        REQUIRE(a[i].n == orig[i].n);
+        REQUIRE(a[i].n == 20.0f);
         REQUIRE((a[i].anchor.cast<double>() - anchor).norm() < 1e-4);
         REQUIRE((a[i].sum.cast<double>() - sum).norm() < 1e-5);
         REQUIRE((a[i].outer().cast<double>() - xx).norm() < 1e-5);
