@@ -104,11 +104,12 @@ inline void transform_moments(VoxelMoments* m, std::size_t n, const Eigen::Matri
     return _mm_fmadd_ps(c0, v0, _mm_fmadd_ps(c2, v2, _mm_mul_ps(c1, v1)));
   };
   for (std::size_t i = 0; i < n; ++i) {
-    float* f = reinterpret_cast<float*>(m + i);  // anchor(3) n sum(3) xx(6)
-    const float* xx = f + 7;
-    // The anchor moves by R and t, the sum by R; n (lane 3 of the first load) stays.
-    const __m128 a = dot3(_mm_broadcast_ss(f + 0), _mm_broadcast_ss(f + 1), _mm_broadcast_ss(f + 2));
-    const __m128 s = dot3(_mm_broadcast_ss(f + 4), _mm_broadcast_ss(f + 5), _mm_broadcast_ss(f + 6));
+    float* a = m[i].anchor.data();  // a[3] is n (the layout asserted above)
+    float* s = m[i].sum.data();     // s[3] is xx[0]
+    float* xx = m[i].xx;
+    // The anchor moves by R and t, the sum by R; n stays.
+    const __m128 an = dot3(_mm_broadcast_ss(a + 0), _mm_broadcast_ss(a + 1), _mm_broadcast_ss(a + 2));
+    const __m128 sn = dot3(_mm_broadcast_ss(s + 0), _mm_broadcast_ss(s + 1), _mm_broadcast_ss(s + 2));
     // T = R S, a column at a time (S symmetric: column j is xx's row j).
     const __m128 t0 = dot3(_mm_broadcast_ss(xx + 0), _mm_broadcast_ss(xx + 1), _mm_broadcast_ss(xx + 2));
     const __m128 t1 = dot3(_mm_broadcast_ss(xx + 1), _mm_broadcast_ss(xx + 3), _mm_broadcast_ss(xx + 4));
@@ -117,20 +118,20 @@ inline void transform_moments(VoxelMoments* m, std::size_t n, const Eigen::Matri
     auto ocol = [&](int j) {
       return _mm_fmadd_ps(t0, b[j][0], _mm_fmadd_ps(t2, b[j][2], _mm_mul_ps(t1, b[j][1])));
     };
-    const __m128 o0 = ocol(0), o1 = ocol(1), o2 = ocol(2);
-    alignas(16) float oc[3][4];
-    _mm_store_ps(oc[0], o0);
-    _mm_store_ps(oc[1], o1);
-    _mm_store_ps(oc[2], o2);
-    _mm_storeu_ps(f, _mm_blend_ps(_mm_add_ps(a, tv), _mm_loadu_ps(f), 0x8));  // anchor, n
-    _mm_storeu_ps(f + 4, s);  // the sum; lane 3 (xx[0]) is written next
+    alignas(16) float oc[3][4], sum[4];
+    _mm_store_ps(oc[0], ocol(0));
+    _mm_store_ps(oc[1], ocol(1));
+    _mm_store_ps(oc[2], ocol(2));
+    _mm_store_ps(sum, sn);
+    _mm_storeu_ps(a, _mm_blend_ps(_mm_add_ps(an, tv), _mm_loadu_ps(a), 0x8));  // anchor, n
+    for (int k = 0; k < 3; ++k) s[k] = sum[k];
     // The upper triangle in xx's order: o00 o01 o02 o11 o12 o22 (O is symmetric).
-    f[7] = oc[0][0];
-    f[8] = oc[1][0];
-    f[9] = oc[2][0];
-    f[10] = oc[1][1];
-    f[11] = oc[2][1];
-    f[12] = oc[2][2];
+    xx[0] = oc[0][0];
+    xx[1] = oc[1][0];
+    xx[2] = oc[2][0];
+    xx[3] = oc[1][1];
+    xx[4] = oc[2][1];
+    xx[5] = oc[2][2];
   }
 #else
   for (std::size_t i = 0; i < n; ++i) m[i].transform(R, t);
