@@ -192,6 +192,12 @@ TEST_CASE("batch voxel keys: the vector path gives the reference keys bit for bi
     check_batch_keys(pts, 1.0, 1.0, 1e4);
     check_batch_keys(pts, 4.0, 1.0, 1e4);
   }
+  SECTION("odd crops: a subnormal lower bound, NaN bounds (the double path decides)") {
+    check_batch_keys(pts, 2.0, 1e-40, 1e4);
+    check_batch_keys(pts, 2.0, std::numeric_limits<double>::quiet_NaN(), 1e4);
+    check_batch_keys(pts, 2.0, 1.0, std::numeric_limits<double>::quiet_NaN());
+    check_batch_keys(pts, 2.0, 1e-30, 1e300);
+  }
   SECTION("points on the crop spheres to a few ulp: decided in double, as the scalar loop") {
     std::mt19937 g(99);
     std::uniform_real_distribution<float> dir(-1.0f, 1.0f);

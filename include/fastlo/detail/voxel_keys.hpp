@@ -71,6 +71,12 @@ inline bool exact_float_scale(double inv) {
   return inv >= 1.0 && inv <= 0x1p64 && std::frexp(inv, &e) == 0.5;
 }
 
+/// True when voxel_keys_float8's relative band holds for the crop [rmin2, rmax2]: no NaN, and
+/// a lower bound of 0 or a normal float (a subnormal one is not known to 1e-6 in float).
+inline bool float_crop_ok(double rmin2, double rmax2) {
+  return !std::isnan(rmin2) && !std::isnan(rmax2) && (rmin2 <= 0.0 || rmin2 >= 1e-30);
+}
+
 /// voxel_keys_scalar's keys for pts[0, n - n % 8), eight at a time in float, where the voxel
 /// edge is 1 / 2^k (exact_float_scale(inv)): the key is then computed exactly in float. The
 /// squared range is not: x^2 + y^2 + z^2 in float is within ~2e-7 of the double sum that
@@ -159,7 +165,7 @@ std::size_t voxel_keys(const P* pts, std::size_t n, double inv, double rmin2, do
                        std::uint64_t* keys) {
   std::size_t i = 0, invalid = 0;
 #ifdef FASTLO_VOXEL_KEYS_AVX2
-  if (exact_float_scale(inv)) {
+  if (exact_float_scale(inv) && float_crop_ok(rmin2, rmax2)) {
     i = voxel_keys_float8(pts, n, inv, rmin2, rmax2, keys, invalid);
     return invalid + voxel_keys_scalar(pts + i, n - i, inv, rmin2, rmax2, keys + i);
   }
