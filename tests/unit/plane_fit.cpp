@@ -239,13 +239,33 @@ TEST_CASE("MomentSum sums a run of points as VoxelMoments::add does", "[plane]")
 
 namespace {
 
-/// Whether this translation unit fuses a * b + c into one FMA (GCC's -ffp-contract=fast, the
-/// default of the GNU dialects): then VoxelMoments::transform has the fused roundings that
-/// transform_moments makes explicitly.
-bool contracts_products() {
-  volatile float va = 1.0f + 0x1p-12f, vc = -(1.0f + 0x1p-11f);
-  const float a = va, c = vc;
-  return a * a + c != 0.0f;  // 2^-24 fused, 0 when the product is rounded first
+/// transform_moments' arithmetic spelled out with std::fma: every dot product is
+/// fma(a0, b0, fma(a2, b2, a1 * b1)), whatever the compiler contracts.
+[[maybe_unused]] fastlo::VoxelMoments fma_transform(const fastlo::VoxelMoments& m,
+                                                   const Eigen::Matrix3f& R,
+                                                   const Eigen::Vector3f& t) {
+  auto dot3 = [](float a0, float a1, float a2, float b0, float b1, float b2) {
+    const float p1 = a1 * b1;
+    return std::fma(a0, b0, std::fma(a2, b2, p1));
+  };
+  const Eigen::Matrix3f S = m.outer();
+  fastlo::VoxelMoments out = m;
+  Eigen::Matrix3f T, O;
+  for (int i = 0; i < 3; ++i) {
+    const float a = dot3(R(i, 0), R(i, 1), R(i, 2), m.anchor[0], m.anchor[1], m.anchor[2]);
+    out.anchor[i] = a + t[i];
+    out.sum[i] = dot3(R(i, 0), R(i, 1), R(i, 2), m.sum[0], m.sum[1], m.sum[2]);
+    for (int j = 0; j < 3; ++j) T(i, j) = dot3(R(i, 0), R(i, 1), R(i, 2), S(0, j), S(1, j), S(2, j));
+  }
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 3; ++j) O(i, j) = dot3(T(i, 0), T(i, 1), T(i, 2), R(j, 0), R(j, 1), R(j, 2));
+  out.xx[0] = O(0, 0);
+  out.xx[1] = O(0, 1);
+  out.xx[2] = O(0, 2);
+  out.xx[3] = O(1, 1);
+  out.xx[4] = O(1, 2);
+  out.xx[5] = O(2, 2);
+  return out;
 }
 
 bool same_bits(const fastlo::VoxelMoments& a, const fastlo::VoxelMoments& b) {
@@ -281,10 +301,11 @@ TEST_CASE("transform_moments moves moments as VoxelMoments::transform does", "[p
     for (fastlo::VoxelMoments& m : b) m.transform(R, t);
     for (std::size_t i = 0; i < a.size(); ++i) REQUIRE(same_bits(a[i], b[i]));
   }
-  SECTION("random rotations: within float rounding of a double reference; the same bits where "
-          "the compiler fuses transform()'s products") {
-    const bool fused = contracts_products();
-    int checked = 0;
+  // transform() itself gives these bits only where the compiler happens to fuse its products
+  // the same way (GCC's release builds of the library: the poses are byte-identical), which
+  // depends on flags and inlining, so it is not compared here.
+  SECTION("random rotations: within float rounding of a double reference, and the same bits "
+          "as the std::fma spelling") {
     for (int trial = 0; trial < 50; ++trial) {
       const Eigen::Quaternionf qr(u(rng), u(rng), u(rng), u(rng));
       const Eigen::Matrix3f R = qr.normalized().toRotationMatrix();
@@ -297,10 +318,9 @@ TEST_CASE("transform_moments moves moments as VoxelMoments::transform does", "[p
       for (fastlo::VoxelMoments& m : b) m.transform(R, t);
       const Eigen::Matrix3d Rd = R.cast<double>();
       for (std::size_t i = 0; i < a.size(); ++i) {
-        if (fused) {
-          REQUIRE(same_bits(a[i], b[i]));
-          ++checked;
-        }
+#ifdef FASTLO_MOMENT_SUM_AVX2
+        REQUIRE(same_bits(a[i], fma_transform(orig[i], R, t)));
+#endif
         const Eigen::Vector3d anchor = Rd * orig[i].anchor.cast<double>() + t.cast<double>();
         const Eigen::Vector3d sum = Rd * orig[i].sum.cast<double>();
         const Eigen::Matrix3d xx = Rd * orig[i].outer().cast<double>() * Rd.transpose();
@@ -308,8 +328,10 @@ TEST_CASE("transform_moments moves moments as VoxelMoments::transform does", "[p
         REQUIRE((a[i].anchor.cast<double>() - anchor).norm() < 1e-4);
         REQUIRE((a[i].sum.cast<double>() - sum).norm() < 1e-5);
         REQUIRE((a[i].outer().cast<double>() - xx).norm() < 1e-5);
+        // transform(), the scalar path, to the same tolerance.
+        REQUIRE((b[i].anchor.cast<double>() - anchor).norm() < 1e-4);
+        REQUIRE((b[i].outer().cast<double>() - xx).norm() < 1e-5);
       }
     }
-    if (fused) CHECK(checked == 2000);
   }
 }

@@ -82,8 +82,11 @@ class MomentSum {
 /// with -ffp-contract=fast (the GNU dialects' default): every 3-term dot product there is
 /// a1 b1, then + a2 b2 and + a0 b0 fused, and so it is here, but a column at a time in
 /// vector registers and only the six products R S R^T needs: ~55 instructions a voxel
-/// against ~110. tests/unit/plane_fit.cpp compares the two bit for bit where they must agree;
-/// without AVX2 and FMA (or with FASTLO_NO_SIMD) this is the loop over transform().
+/// against ~110. Whether transform() fuses the same way depends on the compiler, its flags and
+/// inlining (GCC's release build of the library does: the poses are byte-identical; clang
+/// fuses only within one source expression), so tests/unit/plane_fit.cpp checks these bits
+/// against the same arithmetic spelled with std::fma, and against transform() where every step
+/// is exact. Without AVX2 and FMA (or with FASTLO_NO_SIMD) this is the loop over transform().
 inline void transform_moments(VoxelMoments* m, std::size_t n, const Eigen::Matrix3f& R,
                               const Eigen::Vector3f& t) {
 #ifdef FASTLO_MOMENT_SUM_AVX2
