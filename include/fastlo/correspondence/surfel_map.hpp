@@ -294,11 +294,13 @@ class SurfelMap {
       return false;
     const std::int32_t kx = static_cast<std::int32_t>(fx), ky = static_cast<std::int32_t>(fy),
                        kz = static_cast<std::int32_t>(fz);
+    auto surfel_at = [&](std::uint32_t si) -> const Surfel* {
+      return si == kNoCell ? nullptr : &surfels_[si];
+    };
     auto surfel_of = [&](std::int32_t x, std::int32_t y, std::int32_t z) -> const Surfel* {
       if (x < kKeyMin || x > kKeyMax || y < kKeyMin || y > kKeyMax || z < kKeyMin || z > kKeyMax)
         return nullptr;
-      const std::uint32_t si = cell_index(x, y, z);
-      return si == kNoCell ? nullptr : &surfels_[si];
+      return surfel_at(cell_index(x, y, z));
     };
     // The cache's copy of a cell's plane (a cell that is absent answers nothing).
     auto load = [](const Surfel* s, Plane& p) {
@@ -348,12 +350,12 @@ class SurfelMap {
         cache->faces = MatchCache::kNoFaces;
         std::array<std::uint32_t, 7> cells;  // own, then the face neighbours
         cell_index_.find_faces(kx, ky, kz, cells);
-        load(cells[0] == kNoCell ? nullptr : &surfels_[cells[0]], cache->own);
+        load(surfel_at(cells[0]), cache->own);
         bool answers = cache->own.planar || cache->own.weak;
         for (int k = 0; k < 6; ++k) {
-          const std::uint32_t ni = cells[1 + k];
-          cache->near[k] = ni;
-          answers = answers || (ni != kNoCell && (surfels_[ni].planar || surfels_[ni].weak));
+          cache->near[k] = cells[1 + k];
+          const Surfel* s = surfel_at(cells[1 + k]);
+          answers = answers || (s && (s->planar || s->weak));
         }
         cache->barren = !answers;
       }
@@ -387,8 +389,7 @@ class SurfelMap {
           cache->faces = faces;
           for (int d = 0; d < 3; ++d) {
             if (!a[d]) continue;
-            const std::uint32_t ni = cache->near[2 * d + (a[d] == 2u ? 1 : 0)];
-            load(ni == kNoCell ? nullptr : &surfels_[ni], cache->nb[d]);
+            load(surfel_at(cache->near[2 * d + (a[d] == 2u ? 1 : 0)]), cache->nb[d]);
           }
         }
       }

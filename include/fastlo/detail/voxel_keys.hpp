@@ -64,6 +64,16 @@ std::size_t voxel_keys_scalar(const P* pts, std::size_t n, double inv, double rm
 }
 
 #ifdef FASTLO_VOXEL_KEYS_AVX2
+/// pack_key_unchecked of four lanes of in-range int32 coordinates, as 64-bit keys (both vector
+/// paths; a rejected lane's coordinates are 0 there, and its key is overwritten after).
+inline __m256i pack_key_lanes(__m128i x, __m128i y, __m128i z) {
+  const __m256i mask = _mm256_set1_epi64x((std::int64_t{1} << kKeyBits) - 1);
+  auto field = [&](__m128i v) { return _mm256_and_si256(_mm256_cvtepi32_epi64(v), mask); };
+  return _mm256_or_si256(_mm256_or_si256(_mm256_slli_epi64(field(x), 2 * kKeyBits),
+                                         _mm256_slli_epi64(field(y), kKeyBits)),
+                         field(z));
+}
+
 /// True when x * inv is exact in float for every float x (inv = 2^k, 0 <= k <= 64), so that
 /// floor(x * inv) in float is voxel_keys_scalar's floor in double.
 inline bool exact_float_scale(double inv) {
@@ -102,19 +112,14 @@ std::size_t voxel_keys_float8(const P* pts, std::size_t n, double inv, double rm
   const __m256 vinv = _mm256_set1_ps(static_cast<float>(inv));
   const __m256 lo = _mm256_set1_ps(static_cast<float>(kKeyMin));
   const __m256 hi = _mm256_set1_ps(static_cast<float>(kKeyMax) + 1.0f);
-  const __m256i mask = _mm256_set1_epi64x((std::int64_t{1} << kKeyBits) - 1);
   auto in_key_range = [&](__m256 s) {
     return _mm256_and_ps(_mm256_cmp_ps(s, lo, _CMP_GE_OQ), _mm256_cmp_ps(s, hi, _CMP_LT_OQ));
   };
-  // Four lanes' keys: ok lanes hold in-range integers, the others 0, as in voxel_keys.
+  // Four lanes' keys: ok lanes hold in-range integers, the others 0, as in voxel_keys; then
+  // kNoVoxelKey (all ones) where not ok.
   auto pack4 = [&](__m128i ix, __m128i iy, __m128i iz, __m128i ok) {
-    auto field = [&](__m128i v) { return _mm256_and_si256(_mm256_cvtepi32_epi64(v), mask); };
-    const __m256i key =
-        _mm256_or_si256(_mm256_or_si256(_mm256_slli_epi64(field(ix), 2 * kKeyBits),
-                                        _mm256_slli_epi64(field(iy), kKeyBits)),
-                        field(iz));
-    // kNoVoxelKey (all ones) where not ok.
-    return _mm256_or_si256(key, _mm256_cvtepi32_epi64(_mm_xor_si128(ok, _mm_set1_epi32(-1))));
+    return _mm256_or_si256(pack_key_lanes(ix, iy, iz),
+                           _mm256_cvtepi32_epi64(_mm_xor_si128(ok, _mm_set1_epi32(-1))));
   };
   std::size_t i = 0;
   for (; i + 8 <= n; i += 8) {
@@ -173,7 +178,6 @@ std::size_t voxel_keys(const P* pts, std::size_t n, double inv, double rmin2, do
                 vrmax2 = _mm256_set1_pd(rmax2);
   const __m256d lo = _mm256_set1_pd(static_cast<double>(kKeyMin));
   const __m256d hi = _mm256_set1_pd(static_cast<double>(kKeyMax) + 1.0);
-  const __m256i mask = _mm256_set1_epi64x((std::int64_t{1} << kKeyBits) - 1);
   const __m256i ones = _mm256_set1_epi64x(-1);
   // _CMP_*_OQ: false when either side is NaN, as the scalar comparisons.
   auto in_key_range = [&](__m256d s) {
@@ -181,10 +185,7 @@ std::size_t voxel_keys(const P* pts, std::size_t n, double inv, double rmin2, do
   };
   // ok lanes hold integers in the key range, the others 0 (ok is all ones or all zeros), so the
   // truncation to int32 is exact and defined; its low kKeyBits are pack_key_unchecked's field.
-  auto field = [&](__m256d s, __m256d ok) {
-    return _mm256_and_si256(_mm256_cvtepi32_epi64(_mm256_cvttpd_epi32(_mm256_and_pd(ok, s))),
-                            mask);
-  };
+  auto coord = [](__m256d s, __m256d ok) { return _mm256_cvttpd_epi32(_mm256_and_pd(ok, s)); };
   for (; i + 4 <= n; i += 4) {
     const P* q = pts + i;
     const __m256d x = _mm256_cvtps_pd(
@@ -202,10 +203,7 @@ std::size_t voxel_keys(const P* pts, std::size_t n, double inv, double rmin2, do
                                _mm256_cmp_pd(r2, vrmax2, _CMP_LE_OQ));
     ok = _mm256_and_pd(ok, _mm256_and_pd(in_key_range(sx), in_key_range(sy)));
     ok = _mm256_and_pd(ok, in_key_range(sz));
-    const __m256i key = _mm256_or_si256(
-        _mm256_or_si256(_mm256_slli_epi64(field(sx, ok), 2 * kKeyBits),
-                        _mm256_slli_epi64(field(sy, ok), kKeyBits)),
-        field(sz, ok));
+    const __m256i key = pack_key_lanes(coord(sx, ok), coord(sy, ok), coord(sz, ok));
     // kNoVoxelKey is all ones: or-ing the inverted mask sets the rejected lanes to it.
     const __m256i out = _mm256_or_si256(key, _mm256_xor_si256(_mm256_castpd_si256(ok), ones));
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(keys + i), out);
