@@ -287,6 +287,7 @@ void visit_config(V& v, ProgramConfig& c) {
     v.flag("spinning", p.spinning);
     v.real("frame_period", p.frame_period, positive());
     v.count("reserve_map_voxels", p.reserve_map_voxels, 0);
+    v.count("reserve_scan_points", p.reserve_scan_points, 0);
     v.real("keyframe_distance", p.keyframe_distance, non_negative());
     v.real("keyframe_angle_deg", p.keyframe_angle_deg, non_negative());
     v.count("min_points", p.min_points, 1);

@@ -64,6 +64,7 @@ pipeline:
                         # MID360's rosette does not (true | false)
   frame_period: 0.1     # scan period when point times are not absolute stamps [s] (> 0)
   reserve_map_voxels: 131072  # map tables sized for this many voxels up front (no rehash mid-frame) [-] (>= 0)
+  reserve_scan_points: 32768   # frame buffers allocated up front for scans this large (no page faults in the first frames) [points] (>= 0)
   keyframe_distance: 0.3   # map update after this much motion since the last keyframe [m] (>= 0)
   keyframe_angle_deg: 5    # ... or this much rotation [deg] (>= 0)
   min_points: 50        # fewer points after preprocessing: the frame is not registered [-] (>= 1)

@@ -63,6 +63,7 @@ pipeline:
   spinning: true        # the sensor spins (azimuth gives time when points carry none) (true | false)
   frame_period: 0.1     # scan period when there are no stamps (times.txt) [s] (> 0)
   reserve_map_voxels: 131072  # map tables sized for this many voxels up front (no rehash mid-frame) [-] (>= 0)
+  reserve_scan_points: 131072  # frame buffers allocated up front for scans this large (no page faults in the first frames) [points] (>= 0)
   keyframe_distance: 0.5   # map update after this much motion since the last keyframe [m] (>= 0)
   keyframe_angle_deg: 5    # ... or this much rotation [deg] (>= 0)
   min_points: 100       # fewer points after preprocessing: the frame is not registered [-] (>= 1)

@@ -623,7 +623,8 @@ TEMPLATE_TEST_CASE("hard input: sparse scan (one point per voxel) does not hang"
     for (int j = 0; j < 50; ++j)
       sparse.push_back({static_cast<float>(i - 30) + 0.25f, static_cast<float>(j - 25) + 0.25f,
                         -1.5f});
-  const PipelineConfig pc = synthetic_pipeline();
+  PipelineConfig pc = synthetic_pipeline();
+  pc.reserve_scan_points = 0;  // no table reserved ahead: the frame's own size hint, 2048 slots
   std::size_t in_range = 0;  // the crop keeps [min_range, max_range]; each kept point is a voxel
   for (const PointXYZ& p : sparse) {
     const double r = std::sqrt(double(p.x) * p.x + double(p.y) * p.y + double(p.z) * p.z);

@@ -11,6 +11,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <array>
+
 #include "simulator.hpp"
 
 using namespace fastlo;
@@ -49,6 +51,19 @@ std::vector<SE3d> run(const Drive& d, int frames, bool deskew, std::vector<Frame
     REQUIRE(r.pose.matrix().allFinite());
     if (out) out->push_back(r);
   }
+  return odo.poses();
+}
+
+/// The poses of the odometry (deskew on: its times buffer too) over scans, with
+/// PipelineConfig::reserve_scan_points = reserve.
+template <class Map, class Kernel>
+std::vector<SE3d> run_reserved(const std::vector<std::vector<PointXYZIT>>& scans,
+                               std::size_t reserve) {
+  typename Odometry<PointXYZIT, Map, Kernel>::Config cfg;
+  cfg.pipeline.deskew = true;
+  cfg.pipeline.reserve_scan_points = reserve;
+  Odometry<PointXYZIT, Map, Kernel> odo(cfg);
+  for (std::size_t k = 0; k < scans.size(); ++k) odo.process(scans[k], 0.1 * double(k));
   return odo.poses();
 }
 
@@ -104,4 +119,29 @@ TEST_CASE("deskew: a distorted sweep is tracked better with deskew on than off",
   CHECK(e_on < e_off);
   CHECK(e_on < 0.7 * e_off);
   WARN("deskew drift " << e_on << " % vs " << e_off << " %");
+}
+
+TEMPLATE_LIST_TEST_CASE("reserve_scan_points allocates ahead but changes no pose", "[odometry][sim]",
+                        Combos) {
+  using Map = typename TestType::first_type;
+  using Kernel = typename TestType::second_type;
+  const Drive d(false, 6.0);
+  const int frames = 12;
+  std::vector<std::vector<PointXYZIT>> scans;
+  for (int k = 0; k < frames; ++k) scans.push_back(d.scan(k));
+  auto run_with = [&](std::size_t reserve) { return run_reserved<Map, Kernel>(scans, reserve); };
+  const std::vector<SE3d> none = run_with(0);
+  REQUIRE(none.size() == static_cast<std::size_t>(frames));
+  // Far smaller than a scan (the buffers grow), about a scan, and far larger.
+  const std::array<std::size_t, 3> reserves = {100, scans[0].size(), 4 * scans[0].size()};
+  for (std::size_t reserve : reserves) {
+    const std::vector<SE3d> with = run_with(reserve);
+    REQUIRE(with.size() == none.size());
+    for (std::size_t k = 0; k < none.size(); ++k) {
+      INFO("reserve " << reserve << " frame " << k);
+      CHECK(with[k].matrix() == none[k].matrix());
+    }
+  }
+  // The motion is tracked at all (identical poses that never moved would prove nothing).
+  CHECK((none.back().translation() - none.front().translation()).norm() > 3.0);
 }

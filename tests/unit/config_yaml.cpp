@@ -64,6 +64,7 @@ pipeline:
   spinning: false
   frame_period: 0.05
   reserve_map_voxels: 4096
+  reserve_scan_points: 2048
   keyframe_distance: 0.7
   keyframe_angle_deg: 3.5
   min_points: 77
@@ -203,6 +204,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
     CHECK(p->spinning == false);
     CHECK(p->frame_period == 0.05);
     CHECK(p->reserve_map_voxels == 4096u);
+    CHECK(p->reserve_scan_points == 2048u);
     CHECK(p->keyframe_distance == 0.7);
     CHECK(p->keyframe_angle_deg == 3.5);
     CHECK(p->min_points == 77u);
@@ -298,7 +300,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   std::vector<std::string> keys;
   leaf_keys(YAML::Load(kAllKeys), "", keys);
   CHECK(keys == app::config_keys());
-  CHECK(app::config_keys().size() == 97u);
+  CHECK(app::config_keys().size() == 98u);
 }
 
 TEST_CASE("config: dump_config and parse_config are inverse", "[config]") {

@@ -6,6 +6,8 @@
 // emptied, freed and reused.
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/detail/brick_index.hpp>
+#include <fastlo/detail/reserve.hpp>
+#include <fastlo/detail/voxel_index_table.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <catch2/catch.hpp>
@@ -211,4 +213,45 @@ TEST_CASE("BrickIndex: insert, find, erase (and Finder) agree with std::unordere
   CHECK(f == std::array<std::uint32_t, 7>{BrickIndex::kNone, BrickIndex::kNone, BrickIndex::kNone,
                                           BrickIndex::kNone, BrickIndex::kNone, 7,
                                           BrickIndex::kNone});
+}
+
+TEST_CASE("VoxelIndexTable::reserve keeps the frame's keys, reserve_touched the elements",
+          "[detail]") {
+  using fastlo::detail::VoxelIndexTable;
+  auto key = [](int i) { return fastlo::pack_key_unchecked(i, -3 * i, i / 7); };
+  // A fresh table, reserved and then used without a reset(), and reserved before its first
+  // reset(): both must start empty (fresh slots carry stamp 0).
+  for (bool reset_first : {false, true}) {
+    VoxelIndexTable t;
+    t.reserve(5000);
+    if (reset_first) t.reset(10);
+    for (int i = 0; i < 3000; ++i) {
+      const auto [v, inserted] = t.find_or_insert(key(i), static_cast<std::uint32_t>(i));
+      REQUIRE(inserted);
+      CHECK(v == static_cast<std::uint32_t>(i));
+    }
+    CHECK(t.size() == 3000);
+    // Reserved further mid-frame: every key keeps its value, and none is new.
+    t.reserve(100000);
+    CHECK(t.size() == 3000);
+    for (int i = 0; i < 3000; ++i) {
+      const auto [v, inserted] = t.find_or_insert(key(i), 7);
+      CHECK_FALSE(inserted);
+      CHECK(v == static_cast<std::uint32_t>(i));
+    }
+    t.reset(10);  // the next frame starts empty
+    CHECK(t.size() == 0);
+    CHECK(t.find_or_insert(key(5), 9).second);
+  }
+
+  std::vector<int> v = {4, 5, 6};
+  fastlo::detail::reserve_touched(v, 1000, -1);
+  CHECK(v.capacity() >= 1000);
+  CHECK(v == std::vector<int>{4, 5, 6});
+  const int* data = v.data();
+  for (int i = 0; i < 997; ++i) v.push_back(i);
+  CHECK(v.data() == data);  // no reallocation up to the reserved size
+  fastlo::detail::reserve_touched(v, 10, -1);  // smaller: nothing changes
+  CHECK(v.size() == 1000);
+  CHECK(v[3] == 0);
 }

@@ -32,6 +32,7 @@
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/detail/brick_index.hpp>
 #include <fastlo/detail/prefetch.hpp>
+#include <fastlo/detail/reserve.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <tsl/robin_map.h>
@@ -158,15 +159,16 @@ class SurfelMap {
 
   const Config& config() const { return cfg_; }
 
-  /// Size the tables for `voxels` level-0 voxels (and a quarter as many cells) now, so that a
-  /// map growing to that size never rehashes in the middle of a frame. Growing a table means
+  /// Size the tables for `voxels` level-0 voxels (and a quarter as many cells, whose statistics
+  /// are written once here) now, so that a map growing to that size never rehashes, or
+  /// first-touches its cells' memory, in the middle of a frame. Growing a table means
   /// first-touching fresh memory: doubling a 10^5-voxel table is 4-8 MB, 10-30 ms on this
   /// project's 2-core VM (docs/benchmarks.md). Odometry calls this at construction.
   void reserve(std::size_t voxels) {
     voxels_.reserve(voxels);
     cell_index_.reserve(voxels / 4 + 1);
-    stats_.reserve(voxels / 4 + 1);
-    surfels_.reserve(voxels / 4 + 1);
+    fastlo::detail::reserve_touched(stats_, voxels / 4 + 1, CellStats{});
+    fastlo::detail::reserve_touched(surfels_, voxels / 4 + 1, Surfel{});
   }
 
   /// Add a keyframe's points (world frame), refit the touched surfels, prune far tiles.

@@ -21,8 +21,7 @@ class VoxelIndexTable {
 
   /// Start a new frame able to hold at least n distinct keys without growing.
   void reset(std::size_t n) {
-    std::size_t cap = 1024;
-    while (cap < 2 * n) cap <<= 1;
+    const std::size_t cap = capacity_for(n);
     if (cap > slots_.size()) {
       slots_.assign(cap, Slot{});
       stamp_ = 0;
@@ -71,6 +70,14 @@ class VoxelIndexTable {
 
   std::size_t size() const { return size_; }
 
+  /// Allocate, and write, the slots for frames of up to n distinct keys now, so that a later
+  /// reset(m), m <= n, neither allocates nor first-touches memory (detail/reserve.hpp). The
+  /// current frame's keys are kept.
+  void reserve(std::size_t n) {
+    const std::size_t cap = capacity_for(n);
+    if (cap > slots_.size()) rehash(cap);
+  }
+
  private:
   // One 16-byte slot: a probe touches one cache line, not one per field.
   struct Slot {
@@ -79,8 +86,18 @@ class VoxelIndexTable {
     std::uint32_t stamp = 0;
   };
 
-  void grow() {
-    std::vector<Slot> slots(std::max<std::size_t>(1024, 2 * slots_.size()));
+  // Slots for n keys at load <= 1/2: a power of two, at least 1024.
+  static std::size_t capacity_for(std::size_t n) {
+    std::size_t cap = 1024;
+    while (cap < 2 * n) cap <<= 1;
+    return cap;
+  }
+
+  void grow() { rehash(std::max<std::size_t>(1024, 2 * slots_.size())); }
+
+  // Move the current frame's keys into cap (a power of two) fresh slots.
+  void rehash(std::size_t cap) {
+    std::vector<Slot> slots(cap);
     const std::size_t mask = slots.size() - 1;
     for (const Slot& old : slots_) {
       if (old.stamp != stamp_) continue;
@@ -95,7 +112,9 @@ class VoxelIndexTable {
   std::vector<Slot> slots_;
   std::size_t mask_ = 0;
   std::size_t size_ = 0;
-  std::uint32_t stamp_ = 0;
+  // A slot holds one of the current frame's keys when its stamp equals stamp_. Fresh slots
+  // have stamp 0, so stamp_ is never 0 (reset() skips it when it wraps).
+  std::uint32_t stamp_ = 1;
 };
 
 }  // namespace fastlo::detail

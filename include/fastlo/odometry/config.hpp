@@ -36,6 +36,12 @@ struct PipelineConfig {
   /// 28 -> 22 MB; docs/benchmarks.md). KITTI's 100 m maps hold ~0.8-1.3e5 voxels; each voxel
   /// reserved costs ~90 bytes (SurfelMap) or ~30 bytes (KdTreePlaneMap). 0 = grow on demand.
   std::size_t reserve_map_voxels = std::size_t{1} << 17;
+  /// The per-frame buffers (voxel table, moments, registration scratch) are allocated, and
+  /// their memory touched, for scans of this many points when the odometry is constructed, so
+  /// that the first frames do not page-fault on them: ~900 first touches, 8 ms, in real6's
+  /// first frame and ~120 in its second frame's registration on this project's VM
+  /// (docs/benchmarks.md). Larger scans grow the buffers as before. 0 = allocate on demand.
+  std::size_t reserve_scan_points = std::size_t{1} << 17;
   /// A new keyframe (map update) after this much motion since the last one.
   double keyframe_distance = 0.5;
   double keyframe_angle_deg = 5.0;
@@ -80,6 +86,7 @@ inline PipelineConfig mid360_pipeline() {
   c.keyframe_distance = 0.3;
   c.keyframe_angle_deg = 5.0;
   c.min_points = 50;
+  c.reserve_scan_points = std::size_t{1} << 15;  // ~20k points a scan
   c.registration.max_correspondence_distance = 0.5;
   c.registration.min_correspondence_distance = 0.05;
   return c;

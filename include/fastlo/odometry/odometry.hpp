@@ -20,6 +20,7 @@
 #include <fastlo/correspondence/surfel_map.hpp>
 #include <fastlo/detail/moment_sum.hpp>
 #include <fastlo/detail/prefetch.hpp>
+#include <fastlo/detail/reserve.hpp>
 #include <fastlo/detail/voxel_index_table.hpp>
 #include <fastlo/detail/voxel_keys.hpp>
 #include <fastlo/kernel/concept.hpp>
@@ -140,6 +141,7 @@ class Odometry {
     if constexpr (has_reserve<Map>::value) {
       if (p.reserve_map_voxels > 0) map_.reserve(p.reserve_map_voxels);
     }
+    reserve_scan(p.reserve_scan_points);
   }
 
   /// Process one sweep. stamp (seconds) is optional: without it frames are frame_period apart.
@@ -338,6 +340,32 @@ class Odometry {
            (ts == TimeSource::kAuto && !point::has_time_v<Point> && cfg_.pipeline.spinning);
   }
 
+  /// Frame voxels a scan of n points is assumed to fill (the frame table's size hint).
+  static std::size_t frame_voxels_for(std::size_t n) {
+    return std::min<std::size_t>(n / 4 + 64, std::size_t{1} << 17);
+  }
+
+  /// Allocates, and touches, the per-frame buffers for scans of up to n points
+  /// (PipelineConfig::reserve_scan_points): a first touch costs ~10 us a 4 KiB page on a VM,
+  /// and without this real6's first frame touched ~900 pages (preprocessing 9 ms, not 1) and
+  /// its second frame's registration ~120. The frame's voxels and registered points are
+  /// guessed at n / 8 and n / 32 (real6: 10.9k and 2.4k of 124k points); a larger frame
+  /// grows the buffers as before.
+  void reserve_scan(std::size_t n) {
+    keys_.assign(kBlock + 1, 0);
+    runs_.assign(kBlock + 1, Run{});
+    starts_.assign(kBlock + 3, 0);
+    if (n == 0) return;
+    table_.reserve(frame_voxels_for(n));
+    const std::size_t voxels = n / 8 + 64, source = n / 32 + 64;
+    detail::reserve_touched(frame_, voxels, Vec3f::Zero());
+    if constexpr (kMapTakesMoments) detail::reserve_touched(moments_, voxels, VoxelMoments{});
+    if (cfg_.pipeline.deskew) detail::reserve_touched(times_, voxels, 0.0);
+    detail::reserve_touched(source_, source, Vec3f::Zero());
+    source_ds_.reserve(voxels);
+    icp_.template reserve<Map, Kernel>(source);
+  }
+
   void preprocess(const std::vector<Point>& scan, const SE3d& motion, double dt, FrameResult& out) {
     const PipelineConfig& pc = cfg_.pipeline;
     const double inv = 1.0 / pc.voxel_size;
@@ -351,7 +379,7 @@ class Odometry {
     // Sized for a KITTI scan's voxels (a quarter of the points), but capped: the table grows at
     // load 1/2 anyway, and a 5-million-point scan of an ordinary scene (31k voxels) would
     // otherwise allocate 64 MB of slots for it.
-    table_.reset(std::min<std::size_t>(scan.size() / 4 + 64, std::size_t{1} << 17));
+    table_.reset(frame_voxels_for(scan.size()));
     // Two passes over blocks of kBlock input points (scratch memory independent of the scan
     // size). Pass 1, streaming and free of branches: a voxel key per point (detail::voxel_keys,
     // four at a time with AVX2; kNoVoxelKey when it is non-finite, outside the range crop or
@@ -362,11 +390,7 @@ class Odometry {
     // voxels are numbered as a point-by-point pass numbers them) and its moments prefetched,
     // and run r's points added to its voxel's moments, so a voxel receives its points in input
     // order.
-    constexpr std::size_t kBlock = 8192, kAhead = 16, kProbe = kAhead / 2;
     const std::size_t n = scan.size();
-    keys_.resize(kBlock + 1);
-    runs_.resize(kBlock + 1);
-    starts_.resize(kBlock + 3);
     std::size_t invalid = 0;
     double t_min = std::numeric_limits<double>::infinity();
     double t_max = -std::numeric_limits<double>::infinity();
@@ -466,6 +490,9 @@ class Odometry {
   };
   std::vector<Retry> retry_;
 
+  // preprocess() works through blocks of kBlock points and prefetches (probes) the table
+  // kAhead (kProbe) runs ahead.
+  static constexpr std::size_t kBlock = 8192, kAhead = 16, kProbe = kAhead / 2;
   // A run of consecutive input points in one frame voxel (preprocess).
   struct Run {
     std::uint64_t key;

@@ -10,6 +10,7 @@
 /// steady state allocates nothing.
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/reserve.hpp>
 #include <fastlo/detail/voxel_index_table.hpp>
 #include <fastlo/detail/voxel_keys.hpp>
 #include <fastlo/point/traits.hpp>
@@ -27,6 +28,13 @@ enum class VoxelMode { kFirst, kCentroid };
 
 class VoxelDownsampler {
  public:
+  /// Allocate, and touch, the table and scratch for inputs of up to n points, so that the
+  /// first calls do not page-fault on them (detail/reserve.hpp). Optional.
+  void reserve(std::size_t n) {
+    table_.reserve(table_size(n));
+    detail::reserve_touched(keys_, kBlock, std::uint64_t{0});
+  }
+
   /// Downsample in into out (cleared first). voxel_size must be > 0.
   template <class P>
   void apply(const std::vector<P>& in, double voxel_size, std::vector<P>& out,
@@ -42,14 +50,13 @@ class VoxelDownsampler {
     check_size(voxel_size);
     const double inv = 1.0 / voxel_size;
     out.clear();
-    table_.reset(in.size() / 2 + 16);
+    table_.reset(table_size(in.size()));
     if (mode == VoxelMode::kCentroid) sums_.clear();
     // Per block of input points: first every key (no table access), then the probes in input
     // order, each slot prefetched kAhead points early. A probe into a table the size of the
     // input is otherwise a cache miss (the odometry's 1.5 m source pass over ~10^4 frame points,
     // whose table the frame pass has evicted: 0.245 -> 0.16-0.19 ms, docs/benchmarks.md). The
     // output is the same, point for point.
-    constexpr std::size_t kBlock = 4096, kAhead = 8;
     keys_.resize(kBlock);
     const std::size_t n = in.size();
     for (std::size_t b0 = 0; b0 < n; b0 += kBlock) {
@@ -93,6 +100,11 @@ class VoxelDownsampler {
   std::size_t voxels() const { return table_.size(); }
 
  private:
+  // Points a block's keys are computed for at once, and how far ahead its probes prefetch.
+  static constexpr std::size_t kBlock = 4096, kAhead = 8;
+  // The table's size hint for an input of n points.
+  static std::size_t table_size(std::size_t n) { return n / 2 + 16; }
+
   static void check_size(double voxel_size) {
     if (!(voxel_size > 0.0) || !std::isfinite(voxel_size))
       throw std::invalid_argument("fastlo::VoxelDownsampler: voxel_size must be a positive number");

@@ -24,6 +24,7 @@
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 #include <fastlo/correspondence/concept.hpp>
+#include <fastlo/detail/reserve.hpp>
 #include <fastlo/kernel/concept.hpp>
 #include <fastlo/registration/result.hpp>
 
@@ -269,6 +270,26 @@ class PointToPlaneIcp {
 
   const RegistrationConfig& config() const { return cfg_; }
   RegistrationConfig& config() { return cfg_; }
+
+  /// Allocate, and touch, the buffers align() needs for up to n source points against a Map
+  /// with a Kernel, so that the first registrations do not page-fault on them (a first touch
+  /// costs ~10 us a 4 KiB page on a VM; real6's first registration touched ~120 pages).
+  template <class Map, class Kernel>
+  void reserve(std::size_t n) {
+    const std::size_t chunk = std::max<std::size_t>(1, cfg_.chunk_size);
+    using Cache = detail::MatchCacheOf<Map>;
+    detail::reserve_touched(partial_, (n + chunk - 1) / chunk, detail::NormalEquations{});
+    detail::reserve_touched(residual_, n, 0.0);
+    detail::reserve_touched(planar_, n, std::uint8_t{0});
+    detail::reserve_touched(abs_, n, 0.0);
+    if constexpr (kernel::has_update_v<Kernel>) {
+      detail::reserve_touched(qual_, n, 0.0);
+      detail::reserve_touched(jac_, n, std::array<double, 6>{});
+    }
+    if constexpr (correspondence::has_match_cache_v<Map>)
+      detail::reserve_touched(cache_bytes_, n * sizeof(Cache) + alignof(Cache),
+                              static_cast<unsigned char>(0));
+  }
 
   /// Align source (sensor frame) to map, starting from initial (T_world_sensor).
   template <class Map, class Kernel>
