@@ -53,7 +53,7 @@ struct Rng {
 
 /// One point per 0.5 m voxel (the first), as a preprocessor would hand the map.
 Cloud voxelize(const Cloud& in, double voxel) {
-  tsl::robin_set<std::uint64_t, fastlo::correspondence::detail::kdtree_plane::MixHash> seen;
+  tsl::robin_set<std::uint64_t, fastlo::PackedKeyHash> seen;
   Cloud out;
   for (const Vec3f& p : in) {
     const auto k = fastlo::voxel_key(p, 1.0 / voxel);

@@ -109,6 +109,14 @@ inline std::uint64_t mix64(std::uint64_t x) {
   return x;
 }
 
+/// Hash functor for packed keys (pack_key): mix64 of the key. The identity hash that
+/// std::hash gives an integer would leave a power-of-two table with the low bits of z only.
+struct PackedKeyHash {
+  std::size_t operator()(std::uint64_t k) const noexcept {
+    return static_cast<std::size_t>(mix64(k));
+  }
+};
+
 /// Hash functor for VoxelKey (usable with std::unordered_map and tsl::robin_map).
 struct VoxelKeyHash {
   std::size_t operator()(const VoxelKey& k) const noexcept {

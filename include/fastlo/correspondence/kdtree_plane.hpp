@@ -105,12 +105,6 @@ struct KdTreePlaneMapConfig {
 
 namespace detail::kdtree_plane {
 
-struct MixHash {
-  std::size_t operator()(std::uint64_t k) const noexcept {
-    return static_cast<std::size_t>(mix64(k));
-  }
-};
-
 /// CachedPlane::listed of a point without a neighbour list.
 inline constexpr std::uint8_t kNoList = 0xff;
 
@@ -846,7 +840,7 @@ class KdTreePlaneMap {
   int list_k_ = 0;  // k when the points keep neighbour lists (kMaxListK), else 0
   std::size_t size_ = 0;
   std::vector<std::unique_ptr<Chunk>> chunks_;
-  tsl::robin_map<std::uint64_t, std::uint32_t, detail::kdtree_plane::MixHash> chunk_index_;
+  tsl::robin_map<std::uint64_t, std::uint32_t, PackedKeyHash> chunk_index_;
   /// Occupied voxels of the whole map (dedup on insert; erased with their point). Our table,
   /// not tsl::robin_set, for its prefetch (append).
   using VoxelSet = fastlo::detail::VoxelHashMap<std::uint8_t>;

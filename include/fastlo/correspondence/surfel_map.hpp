@@ -46,13 +46,6 @@
 
 namespace fastlo::correspondence {
 
-namespace detail {
-/// Identity hash over already-mixed keys would collide (see DESIGN.md); mix first.
-struct MixHash {
-  std::size_t operator()(std::uint64_t k) const noexcept { return static_cast<std::size_t>(mix64(k)); }
-};
-}  // namespace detail
-
 /// SurfelMap's configuration. Defaults suit KITTI (HDL-64, 10 Hz); see config/mid360 values in
 /// the example configs.
 struct SurfelMapConfig {
@@ -740,7 +733,7 @@ class SurfelMap {
   std::vector<std::uint32_t> fallback_;  // refit_dirty scratch
   std::vector<std::uint64_t> block_keys_;    // insert_moments scratch
   std::vector<std::uint64_t> block_hashes_;  // mix64 of block_keys_
-  tsl::robin_map<std::uint64_t, std::vector<std::uint64_t>, detail::MixHash> tiles_;
+  tsl::robin_map<std::uint64_t, std::vector<std::uint64_t>, PackedKeyHash> tiles_;
 };
 
 }  // namespace fastlo::correspondence
