@@ -145,3 +145,20 @@ TEMPLATE_LIST_TEST_CASE("reserve_scan_points allocates ahead but changes no pose
   // The motion is tracked at all (identical poses that never moved would prove nothing).
   CHECK((none.back().translation() - none.front().translation()).norm() > 3.0);
 }
+
+TEMPLATE_TEST_CASE("a moving start: PKO tracks from the first registration at 1 m a frame",
+                   "[odometry][sim]", correspondence::SurfelMap, correspondence::KdTreePlaneMap) {
+  // The first registration's prediction is the first pose. PKO alone sized itself on the
+  // residuals of that 1 m-off guess and stayed within ~0.1 m of it (docs/kernels.md); the
+  // odometry now starts it from a fixed Huber kernel's result.
+  const Drive d(false, 10.0);
+  const int frames = 5;
+  const std::vector<SE3d> est = run<TestType, kernel::Pko>(d, frames, false);
+  const std::vector<SE3d> gt = truth_relative(d, frames);
+  REQUIRE((gt.back().translation() - gt.front().translation()).norm() > 3.5);
+  for (int k = 1; k < frames; ++k) {
+    const double err = (est[k].translation() - gt[k].translation()).norm();
+    INFO("frame " << k << " error " << err << " m");
+    CHECK(err < 0.05);
+  }
+}

@@ -177,7 +177,22 @@ class Odometry {
     } else if (source_.size() < pc.min_points) {
       out.status = FrameStatus::kTooFewPoints;
     } else {
-      out.registration = icp_.align(source_, map_, kernel_, prediction);
+      // The first registration has no velocity: its prediction is the first pose, however fast
+      // the sensor already moves. An adaptive kernel (one with an update hook: PKO) sizes
+      // itself on the residuals of that guess, and half a metre off, their mixture is bimodal
+      // (ground and side walls near 0, facades near the offset): it picks the tight mode and
+      // stays near the guess, reporting a tiny RMS (docs/kernels.md, "A narrow basin"). So
+      // that registration starts from where a fixed Huber kernel converges.
+      SE3d start = prediction;
+      if constexpr (kernel::has_update_v<Kernel>) {
+        if (poses_.size() == 1) {
+          const kernel::Huber fixed;
+          const RegistrationResult first =
+              PointToPlaneIcp<>(pc.registration).align(source_, map_, fixed, prediction);
+          if (first.ok() && first.pose.matrix().allFinite()) start = first.pose;
+        }
+      }
+      out.registration = icp_.align(source_, map_, kernel_, start);
       // The prediction can miss a sudden turn or jump by more than the correspondences' reach.
       // When the inlier ratio collapses against the last frames' (or the RMS residual jumps: a
       // turn that ends abruptly leaves ICP in a wrong basin with most points still matched),
