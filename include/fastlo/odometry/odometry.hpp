@@ -177,18 +177,18 @@ class Odometry {
     } else if (source_.size() < pc.min_points) {
       out.status = FrameStatus::kTooFewPoints;
     } else {
-      // The first registration has no velocity: its prediction is the first pose, however fast
-      // the sensor already moves. An adaptive kernel (one with an update hook: PKO) sizes
-      // itself on the residuals of that guess, and half a metre off, their mixture is bimodal
-      // (ground and side walls near 0, facades near the offset): it picks the tight mode and
-      // stays near the guess, reporting a tiny RMS (docs/kernels.md, "A narrow basin"). So
-      // that registration starts from where a fixed Huber kernel converges.
+      // Until a registration has been accepted there is no velocity: the prediction is the
+      // last pose, however fast the sensor already moves. An adaptive kernel (one with an
+      // update hook: PKO) sizes itself on the residuals of that guess, and half a metre off,
+      // their mixture is bimodal (ground and side walls near 0, facades near the offset): it
+      // picks the tight mode and stays near the guess, reporting a tiny RMS (docs/kernels.md,
+      // "A narrow basin"). So that registration starts from where a fixed Huber kernel
+      // converges (inlier_ratio_ is 0 until the first accepted registration).
       SE3d start = prediction;
       if constexpr (kernel::has_update_v<Kernel>) {
-        if (poses_.size() == 1) {
+        if (!(inlier_ratio_ > 0.0)) {
           const kernel::Huber fixed;
-          const RegistrationResult first =
-              PointToPlaneIcp<>(pc.registration).align(source_, map_, fixed, prediction);
+          const RegistrationResult first = icp_.align(source_, map_, fixed, prediction);
           if (first.ok() && first.pose.matrix().allFinite()) start = first.pose;
         }
       }
