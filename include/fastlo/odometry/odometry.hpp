@@ -355,7 +355,8 @@ class Odometry {
            (ts == TimeSource::kAuto && !point::has_time_v<Point> && cfg_.pipeline.spinning);
   }
 
-  /// Frame voxels a scan of n points is assumed to fill (the frame table's size hint).
+  /// The frame table's size hint for a scan of n points: a generous bound on its voxels (the
+  /// table's load stays <= 1/2 anyway; real6 fills 10.9k of 124k points).
   static std::size_t frame_voxels_for(std::size_t n) {
     return std::min<std::size_t>(n / 4 + 64, std::size_t{1} << 17);
   }

@@ -276,9 +276,7 @@ class PointToPlaneIcp {
   /// costs ~10 us a 4 KiB page on a VM; real6's first registration touched ~120 pages).
   template <class Map, class Kernel>
   void reserve(std::size_t n) {
-    const std::size_t chunk = std::max<std::size_t>(1, cfg_.chunk_size);
-    using Cache = detail::MatchCacheOf<Map>;
-    detail::reserve_touched(partial_, (n + chunk - 1) / chunk, detail::NormalEquations{});
+    detail::reserve_touched(partial_, chunks_for(n), detail::NormalEquations{});
     detail::reserve_touched(residual_, n, 0.0);
     detail::reserve_touched(planar_, n, std::uint8_t{0});
     detail::reserve_touched(abs_, n, 0.0);
@@ -287,8 +285,7 @@ class PointToPlaneIcp {
       detail::reserve_touched(jac_, n, std::array<double, 6>{});
     }
     if constexpr (correspondence::has_match_cache_v<Map>)
-      detail::reserve_touched(cache_bytes_, n * sizeof(Cache) + alignof(Cache),
-                              static_cast<unsigned char>(0));
+      detail::reserve_touched(cache_bytes_, cache_bytes_for<Map>(n), static_cast<unsigned char>(0));
   }
 
   /// Align source (sensor frame) to map, starting from initial (T_world_sensor).
@@ -310,7 +307,7 @@ class PointToPlaneIcp {
     }
     const std::size_t n = source.size();
     const std::size_t chunk = std::max<std::size_t>(1, cfg_.chunk_size);
-    const std::size_t nchunks = (n + chunk - 1) / chunk;
+    const std::size_t nchunks = chunks_for(n);
     partial_.resize(nchunks);
     residual_.resize(n);
     planar_.resize(n);
@@ -323,7 +320,7 @@ class PointToPlaneIcp {
     using Cache = detail::MatchCacheOf<Map>;
     Cache* caches = nullptr;
     if constexpr (correspondence::has_match_cache_v<Map>) {
-      cache_bytes_.resize(n * sizeof(Cache) + alignof(Cache));
+      cache_bytes_.resize(cache_bytes_for<Map>(n));
       void* raw = cache_bytes_.data();
       std::size_t space = cache_bytes_.size();
       caches = static_cast<Cache*>(std::align(alignof(Cache), n * sizeof(Cache), raw, space));
@@ -456,6 +453,18 @@ class PointToPlaneIcp {
   }
 
  private:
+  // Reduction chunks of n source points (align's partial sums), and the bytes of their match
+  // caches with alignment slack: align() and reserve() must agree on both.
+  std::size_t chunks_for(std::size_t n) const {
+    const std::size_t chunk = std::max<std::size_t>(1, cfg_.chunk_size);
+    return (n + chunk - 1) / chunk;
+  }
+  template <class Map>
+  static std::size_t cache_bytes_for(std::size_t n) {
+    using Cache = detail::MatchCacheOf<Map>;
+    return n * sizeof(Cache) + alignof(Cache);
+  }
+
   /// Solve the (possibly damped) normal equations with degeneracy-aware remapping; fills the
   /// result's eigenvalues and degeneracy flags, and the subspace the covariance needs.
   bool solve(const detail::NormalEquations& ne, RegistrationResult& res, Vec6d& delta,
