@@ -296,6 +296,7 @@ void visit_config(V& v, ProgramConfig& c) {
     v.section("registration", [&] {
       RegistrationConfig& r = p.registration;
       v.integer("max_iterations", r.max_iterations, 1, 10000);
+      v.integer("reweight_iterations", r.reweight_iterations, 0, 10000);
       v.real("translation_tolerance", r.translation_tolerance, non_negative());
       v.real("rotation_tolerance", r.rotation_tolerance, non_negative());
       v.real("max_correspondence_distance", r.max_correspondence_distance, positive());

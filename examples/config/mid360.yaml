@@ -73,6 +73,8 @@ pipeline:
   max_prediction_deviation_rot: 0.5  # ... or rotated more than this from it [rad] (> 0)
   registration:         # point-to-plane Gauss-Newton ICP
     max_iterations: 15  # Gauss-Newton iterations per frame [-] (1 .. 10000)
+    reweight_iterations: 10  # adaptive kernels (pko): IRLS re-weightings of each linearisation before
+                             # its step; 0 = one per step, as fixed kernels have [-] (0 .. 10000)
     translation_tolerance: 0.00001  # converged when the update moves less than this [m] (>= 0)
     rotation_tolerance: 0.00001     # ... and rotates less than this [rad] (>= 0)
     max_correspondence_distance: 0.5  # residual gate of the first iteration [m] (> 0)

@@ -10,6 +10,7 @@
 #include <fastlo/io/pcd.hpp>
 #include <fastlo/io/ply.hpp>
 #include <fastlo/kernel/huber.hpp>
+#include <fastlo/kernel/pko.hpp>
 #include <fastlo/point/types.hpp>
 #include <fastlo/preprocess/voxel_downsample.hpp>
 #include <fastlo/registration/point_to_plane.hpp>
@@ -90,6 +91,44 @@ TEMPLATE_TEST_CASE("KITTI real6: scan 1 against a map of scan 0 moves ~0.7 m for
                     << " m, yaw " << yaw_deg(r.pose) << " deg, matched " << r.inlier_ratio());
     }
   }
+}
+
+TEMPLATE_TEST_CASE("KITTI real6 with PKO: re-weighting each linearisation converges in fewer steps",
+                   "[registration][real][pko]", correspondence::SurfelMap,
+                   correspondence::KdTreePlaneMap) {
+  FASTLO_REQUIRE_DATA(dir, "kitti/real6/velodyne");
+  const std::vector<PointXYZI> s0 = kitti_scan(dir, "000000.bin"), s1 = kitti_scan(dir, "000001.bin");
+  TestType map;
+  map.insert(downsampled(s0, 0.5), Vec3d::Zero());
+  const Cloud source = downsampled(s1, 1.5);
+  // PKO's threshold settles near the residuals' spread (~1 cm here), where one IRLS weighting
+  // per Gauss-Newton step converges only linearly. RegistrationConfig::reweight_iterations
+  // iterates the weights on each linearisation first; the fixed point is the same.
+  RegistrationResult r[2];
+  for (int reweight : {0, 1}) {
+    RegistrationConfig rc;
+    rc.max_iterations = 30;
+    rc.reweight_iterations = reweight ? 10 : 0;
+    kernel::Pko k;
+    r[reweight] = register_point_to_plane(source, map, k, SE3d::Identity(), rc);
+    const Vec3d t = r[reweight].pose.translation();
+    INFO("reweight_iterations " << rc.reweight_iterations << ": " << to_string(r[reweight].status)
+                                << " after " << r[reweight].iterations << " iterations, t = "
+                                << t.transpose() << ", yaw " << yaw_deg(r[reweight].pose));
+    REQUIRE(r[reweight].ok());
+    CHECK(t.x() > 0.65);
+    CHECK(t.norm() < 0.78);
+    CHECK(std::abs(yaw_deg(r[reweight].pose)) < 0.5);
+    WARN("real6 PKO " << (std::is_same_v<TestType, correspondence::SurfelMap> ? "surfel" : "kdtree")
+                      << " reweight_iterations " << rc.reweight_iterations << ": "
+                      << to_string(r[reweight].status) << " after " << r[reweight].iterations
+                      << " iterations, |t| " << t.norm() << " m");
+  }
+  CHECK(r[1].status == RegistrationStatus::kConverged);
+  CHECK(r[1].iterations * 3 <= r[0].iterations * 2);
+  // Both reach the same minimum (the first within its own tolerance, more slowly).
+  CHECK((r[1].pose.translation() - r[0].pose.translation()).norm() < 2e-3);
+  CHECK(so3::log(r[1].pose.linear() * r[0].pose.linear().transpose()).norm() < 1e-4);
 }
 
 TEMPLATE_TEST_CASE("small_gicp pair lands within 5 cm and 0.5 deg of T_target_source",

@@ -72,6 +72,7 @@ pipeline:
   max_prediction_deviation_rot: 0.25
   registration:
     max_iterations: 9
+    reweight_iterations: 4
     translation_tolerance: 0.0002
     rotation_tolerance: 0.0003
     max_correspondence_distance: 0.9
@@ -212,6 +213,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
     CHECK(p->max_prediction_deviation_rot == 0.25);
     const RegistrationConfig& r = p->registration;
     CHECK(r.max_iterations == 9);
+    CHECK(r.reweight_iterations == 4);
     CHECK(r.translation_tolerance == 0.0002);
     CHECK(r.rotation_tolerance == 0.0003);
     CHECK(r.max_correspondence_distance == 0.9);
@@ -300,7 +302,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   std::vector<std::string> keys;
   leaf_keys(YAML::Load(kAllKeys), "", keys);
   CHECK(keys == app::config_keys());
-  CHECK(app::config_keys().size() == 98u);
+  CHECK(app::config_keys().size() == 99u);
 }
 
 TEST_CASE("config: dump_config and parse_config are inverse", "[config]") {

@@ -57,6 +57,9 @@ struct RegistrationConfig {
   bool graduated = true;
   /// Fewer matches than this: give up and return the initial guess.
   std::size_t min_matches = 30;
+  /// Kernels with an update hook (PKO): IRLS re-weightings of each linearisation before its
+  /// step is taken (see align()); 0 = one weighting per linearisation, as for fixed kernels.
+  int reweight_iterations = 10;
   /// Levenberg-Marquardt (Marquardt) damping: solve (H + lambda diag(H)) delta = -g.
   /// 0 = plain Gauss-Newton.
   double lm_lambda = 0.0;
@@ -283,6 +286,7 @@ class PointToPlaneIcp {
     if constexpr (kernel::has_update_v<Kernel>) {
       detail::reserve_touched(qual_, n, 0.0);
       detail::reserve_touched(jac_, n, std::array<double, 6>{});
+      if (cfg_.reweight_iterations > 0) detail::reserve_touched(lin_, 8 * n, 0.0);
     }
     if constexpr (correspondence::has_match_cache_v<Map>)
       detail::reserve_touched(cache_bytes_, cache_bytes_for<Map>(n), static_cast<unsigned char>(0));
@@ -399,6 +403,8 @@ class PointToPlaneIcp {
         res.pose = initial;
         return res;
       }
+      // Adaptive kernels: iterate the weights on this linearisation before stepping.
+      if constexpr (!kFused) reweight(n, kernel, sub, delta);
       // The next iteration's gate: gate_sigmas robust deviations of the residuals, but never
       // less than twice how far the last update moved a typical point, so the gate does not
       // close while the pose is still travelling (a turn the prediction missed); within
@@ -469,9 +475,15 @@ class PointToPlaneIcp {
   /// result's eigenvalues and degeneracy flags, and the subspace the covariance needs.
   bool solve(const detail::NormalEquations& ne, RegistrationResult& res, Vec6d& delta,
              detail::Subspace& sub) const {
-    const Mat6d H = ne.hessian();
-    const Vec6d g = ne.gradient();
-    if (!H.allFinite() || !g.allFinite()) return false;
+    if (!ne.hessian().allFinite() || !ne.gradient().allFinite()) return false;
+    if (!constrained_subspace(ne, res, sub)) return false;
+    return step(ne, sub, delta);
+  }
+
+  /// The constrained subspace of the normal equations' geometry, and the result's eigenvalues
+  /// and degeneracy flags.
+  bool constrained_subspace(const detail::NormalEquations& ne, RegistrationResult& res,
+                            detail::Subspace& sub) const {
     // Rotation measured as arc length at the RMS lever arm.
     const double L = std::max(1.0, std::sqrt(ne.range2 / std::max<std::size_t>(1, ne.count)));
     Vec6d s;
@@ -498,11 +510,19 @@ class PointToPlaneIcp {
     }
     res.degenerate = mask != 0;
     res.degenerate_mask = mask;
-    const Mat6d P = V * keep.asDiagonal() * V.transpose();  // onto the constrained subspace
-    sub.projector = P;
+    sub.projector = V * keep.asDiagonal() * V.transpose();  // onto the constrained subspace
     sub.scale = s;
-    // Solve the weighted system restricted to the constrained subspace: (P Hs P + Q) ds = -P gs,
-    // Q = the projector onto the degenerate directions, which pins their component to zero.
+    return true;
+  }
+
+  /// The Gauss-Newton (or damped) step of the weighted normal equations, restricted to the
+  /// constrained subspace sub: (P Hs P + Q) ds = -P gs, Q = the projector onto the degenerate
+  /// directions, which pins their component to zero.
+  bool step(const detail::NormalEquations& ne, const detail::Subspace& sub, Vec6d& delta) const {
+    const Mat6d H = ne.hessian();
+    const Vec6d g = ne.gradient();
+    const auto S = sub.scale.asDiagonal();
+    const Mat6d& P = sub.projector;
     Mat6d Hs = S * H * S;
     if (cfg_.lm_lambda > 0.0) Hs.diagonal() *= 1.0 + cfg_.lm_lambda;
     const Mat6d Q = Mat6d::Identity() - P;
@@ -512,6 +532,51 @@ class PointToPlaneIcp {
     const Vec6d ds = P * ldlt.solve(-(P * (S * g)));
     delta = S * ds;
     return delta.allFinite();
+  }
+
+  /// IRLS on the current linearisation r_i(delta) = r_i + J_i delta (the Jacobians and
+  /// residuals of pass 1): re-weight at the residuals the step would give, solve again in the
+  /// same subspace, until the step settles. An adaptive kernel's threshold sits near the
+  /// residuals' spread, so most residuals lie on the kernel's linear part, and one weighting
+  /// per linearisation converges linearly: PKO on real6 halved its error each iteration and
+  /// ran to the iteration cap. Re-weighting costs one pass over the matches, with no map
+  /// lookup. The fixed point is the one of plain IRLS: sum of w(r) r J = 0.
+  template <class Kernel>
+  void reweight(std::size_t n, const Kernel& kernel, const detail::Subspace& sub, Vec6d& delta) {
+    if (cfg_.reweight_iterations <= 0) return;
+    // The matches, packed: Jacobian, residual and the weight's quality factor, 8 doubles each.
+    lin_.clear();
+    for (std::size_t i = 0; i < n; ++i) {
+      if (std::isnan(residual_[i])) continue;
+      const double* J = jac_[i].data();
+      const bool planar = planar_[i] != 0;
+      const double q = cfg_.weight_by_quality || !planar ? qual_[i] : 1.0;
+      lin_.insert(lin_.end(), {J[0], J[1], J[2], J[3], J[4], J[5], residual_[i], q});
+    }
+    const std::size_t m = lin_.size() / 8;
+    for (int k = 0; k < cfg_.reweight_iterations; ++k) {
+      detail::NormalEquations ne;
+      const double* e = lin_.data();
+      for (std::size_t i = 0; i < m; ++i, e += 8) {
+        double r = e[6];
+        for (int a = 0; a < 6; ++a) r += e[a] * delta[a];
+        const double w = kernel.weight(std::abs(r)) * e[7];
+        for (int a = 0; a < 6; ++a) {
+          const double wa = w * e[a];
+          for (int b = 0; b < 6; ++b) ne.h[6 * a + b] += wa * e[b];
+          ne.g[a] += wa * r;
+        }
+        ne.wsum += w;
+      }
+      Vec6d eps;
+      if (!(ne.wsum > 0.0) || !step(ne, sub, eps)) return;
+      delta += eps;
+      // Settled: the last re-weighting moved the step by under a tenth of it (far from the
+      // solution, the next linearisation corrects the rest) or of the tolerances.
+      const double dt = std::max(cfg_.translation_tolerance, delta.head<3>().norm());
+      const double dr = std::max(cfg_.rotation_tolerance, delta.tail<3>().norm());
+      if (eps.head<3>().norm() < 0.1 * dt && eps.tail<3>().norm() < 0.1 * dr) return;
+    }
   }
 
   /// Covariance of the weighted problem on the constrained subspace (pseudo-inverse), for the
@@ -535,6 +600,7 @@ class PointToPlaneIcp {
   Reduction red_;
   std::vector<detail::NormalEquations> partial_;
   std::vector<double> residual_, qual_, abs_;
+  std::vector<double> lin_;  // reweight(): the packed matches, 8 doubles each
   std::vector<std::uint8_t> planar_;
   std::vector<std::array<double, 6>> jac_;
   std::vector<unsigned char> cache_bytes_;  // Map::MatchCache per source point (align)
