@@ -244,6 +244,14 @@ class Odometry {
         RegistrationResult scout;
         for (std::size_t i = 0; i < retry_.size(); ++i) {
           const Retry& c = retry_[i];
+          // The yaw guesses come first. When the best of them explains points again at the
+          // rate of the last frames (the prediction missed a turn: every retry of the simulated
+          // drive), the shifted and wide guesses are not scouted: they cost three iterations
+          // each, ~3 ms of such a frame.
+          if (c.kind != RetryKind::kYaw && best < retry_.size() &&
+              retry_[best].kind == RetryKind::kYaw &&
+              scout.inlier_ratio() >= pc.retry_inlier_drop * inlier_ratio_)
+            break;
           const RegistrationConfig& rc = c.kind == RetryKind::kWideGate ? quick_wide : quick;
           RegistrationResult r = PointToPlaneIcp<>(rc).align(source_, map_, kernel_, c.guess);
           if (r.ok() && (best == retry_.size() || r.inliers > scout.inliers)) {
