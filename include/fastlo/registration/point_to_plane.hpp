@@ -257,8 +257,9 @@ FASTLO_ICP_NOINLINE void accumulate_chunk(const IcpBuffers<Map>& buf, std::size_
     const double r = buf.residual[i];
     if (std::isnan(r)) continue;
     const bool planar = buf.planar[i] != 0;
-    p.add(buf.jacobian[i].data(), r,
-          irls_weight(kernel, r, buf.quality[i], planar, widen, by_quality), planar);
+    // A local copy: p's sums cannot alias it, so add() keeps it in registers.
+    const std::array<double, 6> J = buf.jacobian[i];
+    p.add(J.data(), r, irls_weight(kernel, r, buf.quality[i], planar, widen, by_quality), planar);
   }
 }
 #undef FASTLO_ICP_NOINLINE
