@@ -5,6 +5,8 @@
 //    placed by the true pose, so lookups hit the map as they do in the last ICP iterations);
 //  - BM_Register<Map>: one full registration of scan 5 against the map from the
 //    constant-velocity guess (correspondences re-found every iteration);
+//  - BM_RegisterPko<Map>/R: the same with PKO, warm from one registration before the timing,
+//    with RegistrationConfig::reweight_iterations = R (0: one weighting per Gauss-Newton step);
 //  - BM_Frame<Map>: one whole odometry frame (crop, downsample, register, map update) on a copy
 //    of the odometry state, the copy excluded from the timing.
 // Without the data the benchmarks report an error instead of a figure. Also, without data:
@@ -15,6 +17,7 @@
 #include <fastlo/correspondence/surfel_map.hpp>
 #include <fastlo/io/kitti.hpp>
 #include <fastlo/kernel/huber.hpp>
+#include <fastlo/kernel/pko.hpp>
 #include <fastlo/odometry/odometry.hpp>
 #include <fastlo/point/types.hpp>
 
@@ -123,6 +126,28 @@ void BM_Register(benchmark::State& state) {
 }
 BENCHMARK_TEMPLATE(BM_Register, correspondence::SurfelMap)->Unit(benchmark::kMillisecond);
 BENCHMARK_TEMPLATE(BM_Register, correspondence::KdTreePlaneMap)->Unit(benchmark::kMillisecond);
+
+template <class Map>
+void BM_RegisterPko(benchmark::State& state) {
+  const Fixture<Map>& f = Fixture<Map>::get();
+  if (!f.error.empty()) return state.SkipWithError(f.error.c_str());
+  RegistrationConfig rc = f.odo->config().pipeline.registration;
+  rc.reweight_iterations = static_cast<int>(state.range(0));
+  kernel::Pko warm;  // its tables are built once; copies share them
+  register_point_to_plane(f.source, f.odo->map(), warm, f.guess, rc);
+  int iterations = 0;
+  for (auto _ : state) {
+    kernel::Pko k = warm;
+    const RegistrationResult r = register_point_to_plane(f.source, f.odo->map(), k, f.guess, rc);
+    benchmark::DoNotOptimize(r.pose);
+    iterations = r.iterations;
+  }
+  state.counters["iterations"] = iterations;
+}
+BENCHMARK_TEMPLATE(BM_RegisterPko, correspondence::SurfelMap)
+    ->ArgName("reweight")->Arg(0)->Arg(10)->Unit(benchmark::kMillisecond);
+BENCHMARK_TEMPLATE(BM_RegisterPko, correspondence::KdTreePlaneMap)
+    ->ArgName("reweight")->Arg(0)->Arg(10)->Unit(benchmark::kMillisecond);
 
 template <class Map>
 void BM_Frame(benchmark::State& state) {
