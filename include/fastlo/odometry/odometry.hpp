@@ -202,9 +202,11 @@ class Odometry {
       // from shifted guesses. The registration that explains the most points wins; a shifted or
       // wide retry only when it is not degenerate itself (in a corridor every shift along the
       // free axis explains the same points, and none of them is a measurement).
+      const bool inliers_dropped =
+          inlier_ratio_ > 0.0 &&
+          out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_;
       const bool collapsed =
-          (inlier_ratio_ > 0.0 &&
-           out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_) ||
+          inliers_dropped ||
           (pc.retry_rms_factor > 0.0 && rms_ > 0.0 &&
            out.registration.rms > pc.retry_rms_factor * std::max(rms_, pc.retry_rms_floor));
       const bool newly_degenerate = out.registration.degenerate && !last_degenerate_;
@@ -244,11 +246,11 @@ class Odometry {
         RegistrationResult scout;
         for (std::size_t i = 0; i < retry_.size(); ++i) {
           const Retry& c = retry_[i];
-          // The yaw guesses come first. When the best of them explains points again at the
-          // rate of the last frames (the prediction missed a turn: every retry of the simulated
-          // drive), the shifted and wide guesses are not scouted: they cost three iterations
-          // each, ~3 ms of such a frame.
-          if (c.kind != RetryKind::kYaw && best < retry_.size() &&
+          // The yaw guesses come first. When the inlier ratio had dropped and the best of them
+          // explains points at the last frames' rate again (the prediction missed a turn: every
+          // retry of the simulated drive), the shifted and wide guesses are not scouted: three
+          // iterations each, ~3 ms of such a frame.
+          if (inliers_dropped && c.kind != RetryKind::kYaw && best < retry_.size() &&
               retry_[best].kind == RetryKind::kYaw &&
               scout.inlier_ratio() >= pc.retry_inlier_drop * inlier_ratio_)
             break;
