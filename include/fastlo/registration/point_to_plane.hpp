@@ -205,13 +205,17 @@ inline bool linearize(const Vec3f& pf, const Map& map, const Mat3d& R, const Vec
   return true;
 }
 
-/// The IRLS weight of a residual: the kernel's at |r| / widen, times the plane's quality.
+/// The factor a match's kernel weight is multiplied by: the plane's quality when weighting by
+/// quality, and always for a weak plane (its quality is what makes it weak); else 1.
+inline double quality_factor(double quality, bool planar, bool by_quality) {
+  return by_quality || !planar ? quality : 1.0;
+}
+
+/// The IRLS weight of a residual: the kernel's at |r| / widen, times the quality factor.
 template <class Kernel>
 inline double irls_weight(const Kernel& k, double r, double quality, bool planar, double widen,
                           bool by_quality) {
-  const double w = k.weight(std::abs(r) / widen);
-  // A weak plane always carries its quality: it is what makes it weak.
-  return by_quality || !planar ? w * quality : w;
+  return k.weight(std::abs(r) / widen) * quality_factor(quality, planar, by_quality);
 }
 
 // The chunk bodies are functions of the map and kernel types only, compiled once and called by
@@ -550,8 +554,7 @@ class PointToPlaneIcp {
     for (std::size_t i = 0; i < n; ++i) {
       if (std::isnan(residual_[i])) continue;
       const double* J = jac_[i].data();
-      const bool planar = planar_[i] != 0;
-      const double q = cfg_.weight_by_quality || !planar ? qual_[i] : 1.0;
+      const double q = detail::quality_factor(qual_[i], planar_[i] != 0, cfg_.weight_by_quality);
       lin_.insert(lin_.end(), {J[0], J[1], J[2], J[3], J[4], J[5], residual_[i], q});
     }
     const std::size_t m = lin_.size() / 8;
@@ -561,13 +564,7 @@ class PointToPlaneIcp {
       for (std::size_t i = 0; i < m; ++i, e += 8) {
         double r = e[6];
         for (int a = 0; a < 6; ++a) r += e[a] * delta[a];
-        const double w = kernel.weight(std::abs(r)) * e[7];
-        for (int a = 0; a < 6; ++a) {
-          const double wa = w * e[a];
-          for (int b = 0; b < 6; ++b) ne.h[6 * a + b] += wa * e[b];
-          ne.g[a] += wa * r;
-        }
-        ne.wsum += w;
+        ne.add(e, r, kernel.weight(std::abs(r)) * e[7], false);  // h and g; no geometry
       }
       Vec6d eps;
       if (!(ne.wsum > 0.0) || !step(ne, sub, eps)) return;
