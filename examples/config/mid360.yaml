@@ -77,8 +77,7 @@ pipeline:
                              # its step; 0 = one per step, as fixed kernels have [-] (0 .. 10000)
     translation_tolerance: 0.00001  # converged when the update moves less than this [m] (>= 0)
     rotation_tolerance: 0.00001     # ... and rotates less than this [rad] (>= 0)
-    max_correspondence_distance: 0.5  # residual gate of the first iteration, at most: after good predictions
-                                      # fixed kernels start narrower (PipelineConfig::start_gate_factor) [m] (> 0)
+    max_correspondence_distance: 0.5  # residual gate of the first iteration [m] (> 0)
     min_correspondence_distance: 0.05  # lower clamp of the adaptive gate [m] (> 0, <= max)
     gate_sigmas: 3      # later gates: this many robust sigmas of the residuals; 0 = fixed [-] (>= 0)
     min_matches: 30     # fewer matches: registration fails, pose = prediction [-] (>= 1)

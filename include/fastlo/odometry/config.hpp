@@ -72,16 +72,6 @@ struct PipelineConfig {
   /// retried: a retried frame's registration 13.5 -> 6.1 ms (SurfelMap), 65 -> 27 ms (KD-tree),
   /// the same KITTI metric (docs/benchmarks.md).
   int retry_iterations = 3;
-  /// The first Gauss-Newton iteration's correspondence gate, for kernels without an update
-  /// hook (an adaptive one keeps the full gate: PKO drifted 2 % more). Once two registrations have
-  /// checked the constant-velocity prediction, this many times its recent error (an envelope of
-  /// |translation error| + 10 m x |rotation error| that rises to a larger error at once and
-  /// halves its distance to a smaller one), within registration's min/max correspondence
-  /// distance; before that, and with 0, registration.max_correspondence_distance. The fixed
-  /// kernels' graduated scale follows the gate, so after good predictions a frame starts nearer
-  /// the user's kernel, and after a poor one as wide as before. Retries keep the full gate.
-  /// Simulated 400-frame drive (docs/benchmarks.md): 3.9 -> 3.0 iterations a frame (SurfelMap).
-  double start_gate_factor = 3.0;
   RegistrationConfig registration{};
 };
 

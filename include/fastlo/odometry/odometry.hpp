@@ -192,18 +192,7 @@ class Odometry {
           if (first.ok() && first.pose.matrix().allFinite()) start = first.pose;
         }
       }
-      // The first gate from the prediction's recent error (PipelineConfig::start_gate_factor),
-      // for fixed kernels: their graduated scale follows the gate. An adaptive kernel sizes
-      // itself on the residuals it sees and keeps the full gate (PKO's simulated-drive error
-      // rose 2 % with it). Everything after this registration (the retries, their refinement)
-      // uses the full gate.
-      const double full_gate = pc.registration.max_correspondence_distance;
-      if (!kernel::has_update_v<Kernel> && pc.start_gate_factor > 0.0 && prediction_checks_ >= 2)
-        icp_.config().max_correspondence_distance =
-            std::clamp(pc.start_gate_factor * std::sqrt(prediction_error2_),
-                       pc.registration.min_correspondence_distance, full_gate);
       out.registration = icp_.align(source_, map_, kernel_, start);
-      icp_.config().max_correspondence_distance = full_gate;
       // The prediction can miss a sudden turn or jump by more than the correspondences' reach.
       // When the inlier ratio collapses against the last frames' (or the RMS residual jumps: a
       // turn that ends abruptly leaves ICP in a wrong basin with most points still matched),
@@ -289,14 +278,6 @@ class Odometry {
                                 se3::angle(dev) > pc.max_prediction_deviation_rot);
       if (r.ok() && finite && !out.rejected) {
         pose = r.pose;
-        // How far the prediction was off (only a prediction with a velocity tells).
-        if (poses_.size() >= 2) {
-          const double e = dev.translation().norm() + kPredictionLever * se3::angle(dev);
-          prediction_error2_ = prediction_checks_ == 0
-                                   ? e * e
-                                   : std::max(e * e, 0.5 * (prediction_error2_ + e * e));
-          ++prediction_checks_;
-        }
         inlier_ratio_ = 0.5 * (inlier_ratio_ > 0.0 ? inlier_ratio_ : r.inlier_ratio()) +
                         0.5 * r.inlier_ratio();
         rms_ = 0.5 * (rms_ > 0.0 ? rms_ : r.rms) + 0.5 * r.rms;
@@ -366,8 +347,6 @@ class Odometry {
     last_dt_ = 0.0;
     inlier_ratio_ = 0.0;
     rms_ = 0.0;
-    prediction_error2_ = 0.0;
-    prediction_checks_ = 0;
     last_degenerate_ = false;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   }
@@ -525,12 +504,6 @@ class Odometry {
   SE3d velocity_motion_ = SE3d::Identity();
   SE3d last_keyframe_ = SE3d::Identity();
   double last_dt_ = 0.0;
-  // The prediction's recent error (squared; PipelineConfig::start_gate_factor), and how many
-  // accepted registrations with a velocity-based prediction have measured it.
-  double prediction_error2_ = 0.0;
-  int prediction_checks_ = 0;
-  // The lever arm (m) that turns the prediction's rotation error into a point displacement.
-  static constexpr double kPredictionLever = 10.0;
   double inlier_ratio_ = 0.0;  // running mean of recent inlier ratios
   double rms_ = 0.0;              // running mean of recent inlier RMS residuals
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
