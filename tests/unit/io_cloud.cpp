@@ -6,6 +6,8 @@
 
 #include <catch2/catch.hpp>
 
+#include <string>
+#include <typeinfo>
 #include <vector>
 
 using namespace fastlo;
@@ -47,7 +49,9 @@ TEST_CASE("read_cloud on the real data", "[io]") {
 TEMPLATE_TEST_CASE("every reader and writer works with every point type", "[io]", PointXYZ,
                    PointXYZI, PointXYZIT, Eigen::Vector3f, Eigen::Vector3d) {
   using P = TestType;
-  const auto dir = fastlo_test::tmp_dir("io_cloud_types");
+  // One directory per point type: ctest runs the five cases in parallel, and tmp_dir() empties
+  // the directory it returns (one case read another's half-written a.ply in CI).
+  const auto dir = fastlo_test::tmp_dir(std::string("io_cloud_types_") + typeid(P).name());
   std::vector<P> pts;
   for (int i = 0; i < 5; ++i) {
     P p = point::make<P>(0.5f * i, -1.f - i, 2.25f);
