@@ -11,7 +11,9 @@
 /// mid360 writes DIR/scans/NNNNNN.ply (binary little-endian: float x y z intensity, double
 /// timestamp = absolute point time in seconds), DIR/groundtruth.tum, DIR/times.txt and
 /// DIR/poses_lidar.txt. The world frame of all poses is the first scan's sensor frame (pose 0 =
-/// identity); scan k starts at t = 0.1 k s. The output is identical for any --threads.
+/// identity); scan k starts at t = 0.1 k s (times.txt and the TUM stamps), and its pose is the
+/// sensor's at the middle of the sweep with --distortion on (the odometry's reference time, as
+/// in KITTI), at its start with --distortion off. The output is identical for any --threads.
 #include <simulator.hpp>
 
 #include <fastlo/io/kitti.hpp>
@@ -150,8 +152,11 @@ int main(int argc, char** argv) {
     for (auto& th : pool) th.join();
     if (error) std::rethrow_exception(error);
 
-    // Ground truth, world = first scan's sensor frame.
-    const auto poses = sim::relative_to_first(sim::scan_poses(traj, frames, period));
+    // Ground truth, world = first scan's sensor frame, at the time the odometry's poses refer
+    // to: the middle of a distorted sweep (its deskew reference), the start of an undistorted
+    // one (simulator.hpp).
+    const double pose_offset = distortion == "on" ? 0.5 * period : 0.0;
+    const auto poses = sim::relative_to_first(sim::scan_poses(traj, frames, period, pose_offset));
     io::write_kitti_poses(dir / "poses_lidar.txt", poses);
     {
       std::ofstream times(dir / "times.txt");

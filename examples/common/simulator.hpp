@@ -46,8 +46,12 @@
 ///         std::vector<std::uint32_t>* ray_ids = nullptr);
 ///     std::vector<PointXYZIT> render_livox(...same arguments with LivoxConfig...);
 ///
-/// Scan k of a drive starts at t_k = k * period; its ground-truth pose is pose(t_k); point times
-/// are offsets in [0, period) from t_k; points are in the sensor frame at their own time.
+/// Scan k of a drive starts at t_k = k * period; point times are offsets in [0, period) from
+/// t_k; points are in the sensor frame at their own time. Its ground-truth pose is the sensor's
+/// pose at the time the odometry's pose refers to: the middle of the sweep, t_k + period / 2,
+/// when the scan is distorted (fastlo::Odometry deskews to the middle of the sweep, as KITTI's
+/// poses refer to it), and t_k when it is not (every ray is cast from pose(t_k)). scan_poses()
+/// takes that offset.
 /// relative_to_first() gives poses with the first scan's sensor frame as world (pose 0 = I).
 #include "sim_rng.hpp"
 #include "sim_sensors.hpp"
@@ -60,11 +64,14 @@
 
 namespace fastlo::sim {
 
-/// Ground-truth poses of scans 0..n-1 (scan k starts at k * period), in the world frame.
-inline std::vector<SE3d> scan_poses(const Trajectory& traj, std::size_t n, double period = 0.1) {
+/// Ground-truth poses of scans 0..n-1 (scan k starts at k * period) at offset seconds into
+/// each scan, in the world frame.
+inline std::vector<SE3d> scan_poses(const Trajectory& traj, std::size_t n, double period = 0.1,
+                                    double offset = 0.0) {
   std::vector<SE3d> out;
   out.reserve(n);
-  for (std::size_t k = 0; k < n; ++k) out.push_back(traj.pose(period * static_cast<double>(k)));
+  for (std::size_t k = 0; k < n; ++k)
+    out.push_back(traj.pose(period * static_cast<double>(k) + offset));
   return out;
 }
 
