@@ -283,6 +283,8 @@ void visit_config(V& v, ProgramConfig& c) {
     v.real("source_voxel_size", p.source_voxel_size, positive());
     v.integer("max_points_per_voxel", p.max_points_per_voxel, 1, 1000000);
     v.flag("deskew", p.deskew);
+    v.integer("deskew_iterations", p.deskew_iterations, 0, 100);
+    v.real("deskew_tolerance", p.deskew_tolerance, positive());
     v.choice("time_source", p.time_source, kTimeSourceNames);
     v.flag("spinning", p.spinning);
     v.real("frame_period", p.frame_period, positive());

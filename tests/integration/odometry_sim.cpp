@@ -12,6 +12,7 @@
 #include <catch2/catch.hpp>
 
 #include <array>
+#include <cmath>
 
 #include "simulator.hpp"
 
@@ -119,6 +120,83 @@ TEST_CASE("deskew: a distorted sweep is tracked better with deskew on than off",
   CHECK(e_on < e_off);
   CHECK(e_on < 0.7 * e_off);
   WARN("deskew drift " << e_on << " % vs " << e_off << " %");
+}
+
+/// A 10 m/s staircase drive (fastlo_simulate --trajectory zigzag --seed 5, sized for its
+/// frames) with motion distortion: 1 m of motion and up to 6 deg of yaw within a sweep, and
+/// turns that start and end within one.
+struct ZigzagDrive {
+  static sim::World make_world(int frames) {
+    sim::WorldConfig wc;
+    const double pitch = wc.block_size + wc.street_width;
+    const int edges = static_cast<int>(std::ceil(length(frames) / (pitch - sim::DriveOptions{}.corner_radius)));
+    wc.blocks_x = wc.blocks_y = edges / 2 + 3;
+    return sim::World(wc, 5);
+  }
+  static double length(int frames) { return 10.0 * 0.1 * (frames + 1); }
+  explicit ZigzagDrive(int frames) : world(make_world(frames)) {
+    sim::DriveOptions opt;
+    opt.speed = 10.0;
+    traj = sim::Trajectory::zigzag(world, 1, 1, length(frames) + 10.0, opt);
+    sensor.azimuth_steps = 1000;
+    for (int k = 0; k < frames; ++k) {
+      scans.push_back(sim::render_spinning(world, traj, 0.1 * k, sensor, 11, static_cast<std::uint64_t>(k)));
+      gt.push_back(traj.pose(0.1 * k + 0.05));  // the middle of the sweep
+    }
+    gt = sim::relative_to_first(gt);
+  }
+  sim::World world;
+  sim::Trajectory traj;
+  sim::SpinningConfig sensor;
+  std::vector<std::vector<PointXYZIT>> scans;
+  std::vector<SE3d> gt;
+};
+
+template <class Map>
+double zigzag_drift(const ZigzagDrive& d, int deskew_iterations, int* refinements) {
+  typename Odometry<PointXYZIT, Map, kernel::Huber>::Config cfg;
+  cfg.pipeline.deskew = true;
+  cfg.pipeline.min_range = 2.0;
+  cfg.pipeline.deskew_iterations = deskew_iterations;
+  Odometry<PointXYZIT, Map, kernel::Huber> odo(cfg);
+  *refinements = 0;
+  for (std::size_t k = 0; k < d.scans.size(); ++k) {
+    const FrameResult r = odo.process(d.scans[k], 0.1 * double(k));
+    REQUIRE(r.pose.matrix().allFinite());
+    REQUIRE(r.deskew_refinements <= deskew_iterations);
+    *refinements += r.deskew_refinements;
+  }
+  return drift_percent(d.gt, odo.poses());
+}
+
+TEST_CASE("deskew refinement: a distorted fast zigzag is tracked, with both maps",
+          "[odometry][sim][deskew]") {
+  // Deskewed with the constant-velocity motion alone, every turn's start and end is deskewed
+  // with the wrong yaw rate and the drive drifts 4.3 % (both maps; 48 % / 5.2 % on the 400-frame
+  // drive in docs/benchmarks.md). Deskewed again with each frame's registered motion: 0.065 %
+  // (SurfelMap) and 0.083 % (KD-tree), ~1.1 refinements a frame.
+  const ZigzagDrive d(200);
+  int refs_off = 0, refs_on = 0;
+  SECTION("SurfelMap") {
+    const double off = zigzag_drift<correspondence::SurfelMap>(d, 0, &refs_off);
+    const double on = zigzag_drift<correspondence::SurfelMap>(d, 3, &refs_on);
+    INFO("drift: constant-velocity deskew " << off << " %, refined " << on << " % ("
+                                            << refs_on << " refinements)");
+    CHECK(refs_off == 0);
+    CHECK(refs_on > 100);
+    CHECK(on < 0.15);
+    CHECK(off > 10 * on);
+  }
+  SECTION("KdTreePlaneMap") {
+    const double off = zigzag_drift<correspondence::KdTreePlaneMap>(d, 0, &refs_off);
+    const double on = zigzag_drift<correspondence::KdTreePlaneMap>(d, 3, &refs_on);
+    INFO("drift: constant-velocity deskew " << off << " %, refined " << on << " % ("
+                                            << refs_on << " refinements)");
+    CHECK(refs_off == 0);
+    CHECK(refs_on > 100);
+    CHECK(on < 0.15);
+    CHECK(off > 10 * on);
+  }
 }
 
 TEMPLATE_LIST_TEST_CASE("reserve_scan_points allocates ahead but changes no pose", "[odometry][sim]",

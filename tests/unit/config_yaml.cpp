@@ -60,6 +60,8 @@ pipeline:
   source_voxel_size: 1.2
   max_points_per_voxel: 11
   deskew: false
+  deskew_iterations: 7
+  deskew_tolerance: 0.0125
   time_source: azimuth
   spinning: false
   frame_period: 0.05
@@ -201,6 +203,8 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
     CHECK(p->source_voxel_size == 1.2);
     CHECK(p->max_points_per_voxel == 11);
     CHECK(p->deskew == false);
+    CHECK(p->deskew_iterations == 7);
+    CHECK(p->deskew_tolerance == 0.0125);
     CHECK(p->time_source == TimeSource::kAzimuth);
     CHECK(p->spinning == false);
     CHECK(p->frame_period == 0.05);
@@ -302,7 +306,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   std::vector<std::string> keys;
   leaf_keys(YAML::Load(kAllKeys), "", keys);
   CHECK(keys == app::config_keys());
-  CHECK(app::config_keys().size() == 99u);
+  CHECK(app::config_keys().size() == 101u);
 }
 
 TEST_CASE("config: dump_config and parse_config are inverse", "[config]") {
@@ -399,6 +403,9 @@ TEST_CASE("config: wrong types are errors that name the key", "[config]") {
            Case{"pipeline:\n  voxel_size: abc\n", "pipeline.voxel_size", "expected a number"},
            Case{"pipeline:\n  voxel_size: [1, 2]\n", "pipeline.voxel_size", "expected a number"},
            Case{"pipeline:\n  deskew: maybe\n", "pipeline.deskew", "expected true or false"},
+           Case{"pipeline:\n  deskew_iterations: -1\n", "pipeline.deskew_iterations",
+                "must be an integer in [0, 100]"},
+           Case{"pipeline:\n  deskew_tolerance: 0\n", "pipeline.deskew_tolerance", "must be > 0"},
            Case{"pipeline:\n  max_points_per_voxel: 1.5\n", "pipeline.max_points_per_voxel",
                 "expected an integer"},
            Case{"pipeline:\n  min_points: -3\n", "pipeline.min_points", "must be an integer >= 1"},

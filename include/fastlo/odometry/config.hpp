@@ -26,6 +26,16 @@ struct PipelineConfig {
   /// Motion compensation of each sweep with the constant-velocity model.
   bool deskew = true;
   TimeSource time_source = TimeSource::kAuto;
+  /// Deskew refinement. The constant-velocity motion misses turns and speed changes, and a
+  /// sweep deskewed with it carries the miss into the registration and the map. So after the
+  /// registration, while the frame's own registered motion (last pose to this one) would move a
+  /// point 10 m from the sensor by more than deskew_tolerance metres at an end of the sweep
+  /// (preprocess::deskew_change), the sweep is deskewed again with that motion and registered
+  /// again from its pose, at most deskew_iterations times (0: the constant-velocity deskew
+  /// only). The second frame, which has no velocity yet, is deskewed this way too. Simulated
+  /// HDL-64E zigzag with motion distortion, 400 frames: t_err 0.69 -> 0.02 % (docs/benchmarks.md).
+  int deskew_iterations = 3;
+  double deskew_tolerance = 0.005;
   /// The sensor spins (azimuth gives time when points carry none).
   bool spinning = true;
   /// Sweep / frame period, seconds (when the caller gives no stamps).

@@ -7,7 +7,10 @@
 /// the constant-velocity motion; (3) a second, coarser voxel pass (`source_voxel_size`) gives the
 /// points to register; (4) constant-velocity prediction; (5) point-to-plane ICP against the map
 /// (Map policy) with IRLS weights (Kernel policy); (6) on keyframes, the deskewed frame points go
-/// into the map in the world frame, and the map prunes what is out of range.
+/// into the map in the world frame, and the map prunes what is out of range. With deskew on,
+/// (5) is followed by the deskew refinement (PipelineConfig::deskew_iterations): the sweep is
+/// deskewed again with its own registered motion and registered again while that motion
+/// differs from the one it was deskewed with.
 ///
 /// Poses are T_world_sensor in double, world = the first scan's sensor frame. When registration
 /// fails the pose falls back to the prediction and the result says so; a pose is never NaN.
@@ -81,6 +84,9 @@ struct FrameResult {
   bool rejected = false;
   /// True when the inlier ratio collapsed and yaw-perturbed guesses were tried.
   bool retried = false;
+  /// Times the sweep was deskewed again with its own registered motion and re-registered
+  /// (PipelineConfig::deskew_iterations).
+  int deskew_refinements = 0;
   std::size_t raw_points = 0;     ///< points handed in
   std::size_t invalid_points = 0; ///< non-finite or outside the range crop
   std::size_t frame_points = 0;   ///< after the frame voxel pass
@@ -131,10 +137,12 @@ class Odometry {
       : cfg_(cfg), map_(cfg.map), kernel_(std::move(kernel)), icp_(cfg.pipeline.registration) {
     const PipelineConfig& p = cfg_.pipeline;
     if (!(p.voxel_size > 0.0) || !(p.source_voxel_size > 0.0) || !(p.max_range > p.min_range) ||
-        !(p.frame_period > 0.0) || p.retry_iterations < 1)
+        !(p.frame_period > 0.0) || p.retry_iterations < 1 || p.deskew_iterations < 0 ||
+        !(p.deskew_tolerance > 0.0))
       throw std::invalid_argument(
-          "fastlo::Odometry: invalid PipelineConfig (voxel sizes and frame_period must be "
-          "positive, max_range > min_range, retry_iterations >= 1)");
+          "fastlo::Odometry: invalid PipelineConfig (voxel sizes, frame_period and "
+          "deskew_tolerance must be positive, max_range > min_range, retry_iterations >= 1, "
+          "deskew_iterations >= 0)");
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
       throw std::invalid_argument(
           "fastlo::Odometry: time_source = point, but the point type has no time field");
@@ -271,6 +279,7 @@ class Odometry {
           if (take) out.registration = alt;
         }
       }
+      refine_deskew(dt, out);
       const RegistrationResult& r = out.registration;
       const SE3d dev = se3::inverse(prediction) * r.pose;
       const bool finite = r.pose.matrix().allFinite();
@@ -477,23 +486,75 @@ class Odometry {
     }
     out.invalid_points = invalid;
     out.frame_points = frame_.size();
-    if (want_time && !frame_.empty() && poses_.size() >= 2) {
+    // The motion the frame is deskewed with (identity: not deskewed), and whether its times
+    // are set up for deskew (refine_deskew).
+    deskew_motion_ = SE3d::Identity();
+    have_times_ = false;
+    if (want_time && !frame_.empty()) {
       // Point times relative to the middle of the sweep, the reference time of the pose (as in
       // KITTI, whose Velodyne faces forward, towards the cameras, mid-sweep).
       const double t_ref = 0.5 * (t_min + t_max);
       for (double& t : times_) t -= t_ref;
-      const auto [lo, hi] = std::minmax_element(times_.begin(), times_.end());
-      preprocess::SweepInterpolator interp;
-      if (interp.init(motion, dt, *lo, *hi)) {
-        for (std::size_t i = 0; i < frame_.size(); ++i) {
-          const preprocess::SweepInterpolator::Affine M = interp.at(times_[i]);
-          frame_[i] = M.leftCols<3>() * frame_[i] + M.col(3);
-          if constexpr (with_moments) moments_[i].transform(M.leftCols<3>(), M.col(3));
+      t_lo_ = t_min - t_ref;
+      t_hi_ = t_max - t_ref;
+      have_times_ = true;
+      // Without two poses there is no velocity: the second frame is deskewed by refine_deskew.
+      if (poses_.size() >= 2) {
+        preprocess::SweepInterpolator interp;
+        if (interp.init(motion, dt, t_lo_, t_hi_)) {
+          apply_deskew(interp);
+          deskew_motion_ = motion;
         }
       }
     }
     source_ds_.apply(frame_, pc.source_voxel_size, source_);
     out.source_points = source_.size();
+  }
+
+  /// Move the frame's points and moments by the interpolator's transform at each point's time.
+  void apply_deskew(const preprocess::SweepInterpolator& interp) {
+    for (std::size_t i = 0; i < frame_.size(); ++i) {
+      const preprocess::SweepInterpolator::Affine M = interp.at(times_[i]);
+      frame_[i] = M.leftCols<3>() * frame_[i] + M.col(3);
+      if constexpr (kMapTakesMoments) moments_[i].transform(M.leftCols<3>(), M.col(3));
+    }
+  }
+
+  /// Deskew refinement (PipelineConfig::deskew_iterations): while the registered motion of the
+  /// frame differs from the one it was deskewed with by more than the tolerance, deskew the
+  /// frame again with it and register again from the registered pose. A registration that
+  /// fails, or whose inlier ratio collapses against the one before it (retry_inlier_drop),
+  /// ends the refinement and is dropped: the frame keeps the last good registration, and the
+  /// deskew it was made with.
+  void refine_deskew(double dt, FrameResult& out) {
+    const PipelineConfig& pc = cfg_.pipeline;
+    if (!have_times_ || poses_.empty()) return;
+    constexpr double kLever = 10.0;  // metres: the point whose displacement is bounded
+    for (int k = 0; k < pc.deskew_iterations; ++k) {
+      const RegistrationResult& cur = out.registration;
+      if (!cur.ok() || !cur.pose.matrix().allFinite()) return;
+      const SE3d motion = se3::inverse(poses_.back()) * cur.pose;
+      if (preprocess::deskew_change(deskew_motion_, motion, dt, t_lo_, t_hi_, kLever) <=
+          pc.deskew_tolerance)
+        return;
+      preprocess::SweepInterpolator interp;
+      if (!interp.init_change(deskew_motion_, motion, dt, t_lo_, t_hi_)) return;
+      apply_deskew(interp);
+      const SE3d previous = deskew_motion_;
+      deskew_motion_ = motion;
+      source_ds_.apply(frame_, pc.source_voxel_size, source_);
+      RegistrationResult next = icp_.align(source_, map_, kernel_, cur.pose);
+      ++out.deskew_refinements;
+      if (!next.ok() || !next.pose.matrix().allFinite() ||
+          next.inlier_ratio() < pc.retry_inlier_drop * cur.inlier_ratio()) {
+        // Undo: the frame goes back to the deskew of the registration it keeps.
+        if (interp.init_change(deskew_motion_, previous, dt, t_lo_, t_hi_)) apply_deskew(interp);
+        deskew_motion_ = previous;
+        source_ds_.apply(frame_, pc.source_voxel_size, source_);
+        return;
+      }
+      out.registration = next;
+    }
   }
 
   Config cfg_;
@@ -534,6 +595,9 @@ class Odometry {
   preprocess::VoxelDownsampler source_ds_;
   Cloud frame_, source_, world_;
   std::vector<double> times_;
+  SE3d deskew_motion_ = SE3d::Identity();  // the motion frame_ is deskewed with
+  double t_lo_ = 0.0, t_hi_ = 0.0;         // times_' range (seconds from the reference)
+  bool have_times_ = false;                // times_ holds this frame's deskew times
   std::vector<VoxelMoments> moments_;
 };
 

@@ -16,6 +16,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 namespace fastlo::preprocess {
@@ -35,17 +36,14 @@ class SweepInterpolator {
 
   /// False (and nothing to do) when the motion is zero or not finite.
   bool init(const SE3d& frame_motion, double frame_period, double t_lo, double t_hi) {
-    if (!(frame_period > 0.0)) return false;
-    const Vec6d xi = se3::log(frame_motion);
-    if (!xi.allFinite() || xi.norm() < 1e-12) return false;
-    t_lo_ = t_lo;
-    const double span = std::max(t_hi - t_lo, 1e-9);
-    scale_ = kKnots / span;
-    for (int j = 0; j <= kKnots; ++j) {
-      const double tau = t_lo + span * j / kKnots;
-      knots_[j] = se3::exp(xi * (tau / frame_period)).matrix().topRows<3>().cast<float>();
-    }
-    return true;
+    return fill(Vec6d::Zero(), frame_motion, frame_period, t_lo, t_hi);
+  }
+  /// The correction from a sweep deskewed with frame motion `from` to the same sweep deskewed
+  /// with `to`: exp(s xi_to) exp(s xi_from)^-1 at each time. False (nothing to do) when the two
+  /// are equal or either is not finite.
+  bool init_change(const SE3d& from, const SE3d& to, double frame_period, double t_lo,
+                   double t_hi) {
+    return fill(se3::log(from), to, frame_period, t_lo, t_hi);
   }
   /// [R | t] of the sensor at time tau relative to the reference.
   Affine at(double tau) const {
@@ -56,9 +54,44 @@ class SweepInterpolator {
   }
 
  private:
+  bool fill(const Vec6d& xi_from, const SE3d& to, double frame_period, double t_lo, double t_hi) {
+    if (!(frame_period > 0.0)) return false;
+    const Vec6d xi = se3::log(to);
+    if (!xi.allFinite() || !xi_from.allFinite() || (xi - xi_from).norm() < 1e-12) return false;
+    t_lo_ = t_lo;
+    const double span = std::max(t_hi - t_lo, 1e-9);
+    scale_ = kKnots / span;
+    const bool change = xi_from.norm() > 0.0;
+    for (int j = 0; j <= kKnots; ++j) {
+      const double s = (t_lo + span * j / kKnots) / frame_period;
+      SE3d M = se3::exp(xi * s);
+      if (change) M = M * se3::inverse(se3::exp(xi_from * s));
+      knots_[j] = M.matrix().topRows<3>().cast<float>();
+    }
+    return true;
+  }
+
   Affine knots_[kKnots + 1];
   double t_lo_ = 0.0, scale_ = 1.0;
 };
+
+/// How far re-deskewing a sweep with frame motion `to` instead of `from` moves a point at
+/// `lever` metres from the sensor, at most (metres): the larger, over the sweep's two ends
+/// t_lo and t_hi (seconds from the reference), of |t| + lever * angle of
+/// exp(s xi_to) exp(s xi_from)^-1, s = t / frame_period. Infinite when a motion is not finite.
+inline double deskew_change(const SE3d& from, const SE3d& to, double frame_period, double t_lo,
+                            double t_hi, double lever) {
+  const Vec6d a = se3::log(from), b = se3::log(to);
+  if (!a.allFinite() || !b.allFinite() || !(frame_period > 0.0))
+    return std::numeric_limits<double>::infinity();
+  double worst = 0.0;
+  for (const double t : {t_lo, t_hi}) {
+    const double s = t / frame_period;
+    const SE3d C = se3::exp(b * s) * se3::inverse(se3::exp(a * s));
+    worst = std::max(worst, C.translation().norm() + lever * se3::angle(C));
+  }
+  return worst;
+}
 
 /// Deskew pts in place. times[i] is point i's time after the reference (seconds); frame_motion
 /// is T_{k-1}^-1 T_k over frame_period seconds.
