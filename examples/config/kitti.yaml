@@ -56,10 +56,10 @@ pipeline:
   # Motion compensation with the constant-velocity model. KITTI odometry scans are already
   # motion-compensated, so off. (true | false)
   deskew: false
-  deskew_iterations: 3  # refinement: deskew again with the frame's own registered motion and
-                        # register again, while that moves a point 10 m away by more than
-                        # deskew_tolerance at an end of the sweep; 0 = the constant-velocity
-                        # deskew only [-] (0-100)
+  deskew_iterations: 3  # refinement: deskew again, halfway towards the frame's own registered
+                        # motion, and register again, while that moves a point 10 m away by
+                        # more than deskew_tolerance at an end of the sweep; 0 = the
+                        # constant-velocity deskew only [-] (0-100)
   deskew_tolerance: 0.005  # ... [m] (> 0)
   time_source: auto     # per-point time for deskew: auto = the point's time field if the format
                         # has one, else azimuth if spinning (auto | point | azimuth | none)

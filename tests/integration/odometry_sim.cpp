@@ -173,8 +173,8 @@ TEST_CASE("deskew refinement: a distorted fast zigzag is tracked, with both maps
           "[odometry][sim][deskew]") {
   // Deskewed with the constant-velocity motion alone, every turn's start and end is deskewed
   // with the wrong yaw rate and the drive drifts 4.3 % (both maps; 48 % / 5.2 % on the 400-frame
-  // drive in docs/benchmarks.md). Deskewed again with each frame's registered motion: 0.065 %
-  // (SurfelMap) and 0.083 % (KD-tree), ~1.1 refinements a frame.
+  // drive in docs/benchmarks.md). Refined towards each frame's registered motion: 0.078 %
+  // (SurfelMap) and 0.084 % (KD-tree), ~0.85 refinements a frame.
   const ZigzagDrive d(200);
   int refs_off = 0, refs_on = 0;
   SECTION("SurfelMap") {

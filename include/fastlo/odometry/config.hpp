@@ -28,12 +28,13 @@ struct PipelineConfig {
   TimeSource time_source = TimeSource::kAuto;
   /// Deskew refinement. The constant-velocity motion misses turns and speed changes, and a
   /// sweep deskewed with it carries the miss into the registration and the map. So after the
-  /// registration, while the frame's own registered motion (last pose to this one) would move a
-  /// point 10 m from the sensor by more than deskew_tolerance metres at an end of the sweep
-  /// (preprocess::deskew_change), the sweep is deskewed again with that motion and registered
-  /// again from its pose, at most deskew_iterations times (0: the constant-velocity deskew
-  /// only). The second frame, which has no velocity yet, is deskewed this way too. Simulated
-  /// HDL-64E zigzag with motion distortion, 400 frames: t_err 0.69 -> 0.02 % (docs/benchmarks.md).
+  /// registration the sweep is deskewed again, with the motion halfway between the one it was
+  /// deskewed with and its own registered motion (last pose to this one), and registered again
+  /// from its pose, while that moves a point 10 m from the sensor by more than deskew_tolerance
+  /// metres at an end of the sweep (preprocess::deskew_change), at most deskew_iterations times
+  /// (0: the constant-velocity deskew only). The second frame, which has no velocity yet, is
+  /// deskewed this way too. Simulated HDL-64E drives with motion distortion, 400 frames: t_err
+  /// 0.69-48 % -> 0.02-0.05 % (docs/benchmarks.md).
   int deskew_iterations = 3;
   double deskew_tolerance = 0.005;
   /// The sensor spins (azimuth gives time when points carry none).

@@ -395,8 +395,12 @@ class Odometry {
     const std::size_t voxels = n / 8 + 64, source = n / 32 + 64;
     detail::reserve_touched(frame_, voxels, Vec3f::Zero());
     if constexpr (kMapTakesMoments) detail::reserve_touched(moments_, voxels, VoxelMoments{});
-    if (cfg_.pipeline.deskew) detail::reserve_touched(times_, voxels, 0.0);
     detail::reserve_touched(source_, source, Vec3f::Zero());
+    if (cfg_.pipeline.deskew) {
+      detail::reserve_touched(times_, voxels, 0.0);
+      detail::reserve_touched(source_index_, source, std::uint32_t{0});
+      detail::reserve_touched(source_kept_, source, Vec3f::Zero());
+    }
     source_ds_.reserve(voxels);
     icp_.template reserve<Map, Kernel>(source);
   }
@@ -507,7 +511,10 @@ class Odometry {
         }
       }
     }
-    source_ds_.apply(frame_, pc.source_voxel_size, source_);
+    // With times, each registered point's frame voxel too: the refinement moves the
+    // registered points by their own times (refine_deskew).
+    source_ds_.apply(frame_, pc.source_voxel_size, source_, preprocess::VoxelMode::kFirst,
+                     have_times_ ? &source_index_ : nullptr);
     out.source_points = source_.size();
   }
 
@@ -520,41 +527,51 @@ class Odometry {
     }
   }
 
-  /// Deskew refinement (PipelineConfig::deskew_iterations): while the registered motion of the
-  /// frame differs from the one it was deskewed with by more than the tolerance, deskew the
-  /// frame again with it and register again from the registered pose. A registration that
-  /// fails, or whose inlier ratio collapses against the one before it (retry_inlier_drop),
-  /// ends the refinement and is dropped: the frame keeps the last good registration, and the
-  /// deskew it was made with.
+  /// Deskew refinement (PipelineConfig::deskew_iterations): deskew the registered points again,
+  /// with the motion halfway (in the Lie algebra) between the one they are deskewed with and
+  /// the frame's registered motion, and register again from the registered pose, while that
+  /// moves a point 10 m away by more than the tolerance. A
+  /// registration that fails, or whose inlier ratio collapses against the one before it
+  /// (retry_inlier_drop), ends the refinement and is dropped: the frame keeps the last good
+  /// registration and the deskew it was made with. The frame's points and moments (the map's
+  /// input) are moved to that deskew once, at the end.
   void refine_deskew(double dt, FrameResult& out) {
     const PipelineConfig& pc = cfg_.pipeline;
-    if (!have_times_ || poses_.empty()) return;
+    if (!have_times_ || poses_.empty() || pc.deskew_iterations == 0) return;
     constexpr double kLever = 10.0;  // metres: the point whose displacement is bounded
+    const SE3d frame_motion = deskew_motion_;  // what frame_ is deskewed with
     for (int k = 0; k < pc.deskew_iterations; ++k) {
       const RegistrationResult& cur = out.registration;
-      if (!cur.ok() || !cur.pose.matrix().allFinite()) return;
-      const SE3d motion = se3::inverse(poses_.back()) * cur.pose;
+      if (!cur.ok() || !cur.pose.matrix().allFinite()) break;
+      // Half a step towards the registered motion: deskewed with the registered motion
+      // itself, a frame's forward step can alternate from one refinement (and one frame) to the
+      // next along a weakly constrained street (0.78 / 1.22 / 0.76 m for 1.0 m), and a
+      // 10 m/s zigzag drifted 0.40 % instead of 0.044 % (docs/benchmarks.md).
+      const SE3d registered = se3::inverse(poses_.back()) * cur.pose;
+      const SE3d motion =
+          se3::exp(0.5 * (se3::log(deskew_motion_) + se3::log(registered)));
       if (preprocess::deskew_change(deskew_motion_, motion, dt, t_lo_, t_hi_, kLever) <=
           pc.deskew_tolerance)
-        return;
+        break;
       preprocess::SweepInterpolator interp;
-      if (!interp.init_change(deskew_motion_, motion, dt, t_lo_, t_hi_)) return;
-      apply_deskew(interp);
-      const SE3d previous = deskew_motion_;
-      deskew_motion_ = motion;
-      source_ds_.apply(frame_, pc.source_voxel_size, source_);
+      if (!interp.init_change(deskew_motion_, motion, dt, t_lo_, t_hi_)) break;
+      source_kept_ = source_;
+      for (std::size_t i = 0; i < source_.size(); ++i) {
+        const preprocess::SweepInterpolator::Affine M = interp.at(times_[source_index_[i]]);
+        source_[i] = M.leftCols<3>() * source_[i] + M.col(3);
+      }
       RegistrationResult next = icp_.align(source_, map_, kernel_, cur.pose);
       ++out.deskew_refinements;
       if (!next.ok() || !next.pose.matrix().allFinite() ||
           next.inlier_ratio() < pc.retry_inlier_drop * cur.inlier_ratio()) {
-        // Undo: the frame goes back to the deskew of the registration it keeps.
-        if (interp.init_change(deskew_motion_, previous, dt, t_lo_, t_hi_)) apply_deskew(interp);
-        deskew_motion_ = previous;
-        source_ds_.apply(frame_, pc.source_voxel_size, source_);
-        return;
+        source_.swap(source_kept_);
+        break;
       }
+      deskew_motion_ = motion;
       out.registration = next;
     }
+    preprocess::SweepInterpolator interp;
+    if (interp.init_change(frame_motion, deskew_motion_, dt, t_lo_, t_hi_)) apply_deskew(interp);
   }
 
   Config cfg_;
@@ -595,6 +612,8 @@ class Odometry {
   preprocess::VoxelDownsampler source_ds_;
   Cloud frame_, source_, world_;
   std::vector<double> times_;
+  std::vector<std::uint32_t> source_index_;  // frame_ index of each source_ point (with times)
+  Cloud source_kept_;                        // source_ before a refinement (refine_deskew)
   SE3d deskew_motion_ = SE3d::Identity();  // the motion frame_ is deskewed with
   double t_lo_ = 0.0, t_hi_ = 0.0;         // times_' range (seconds from the reference)
   bool have_times_ = false;                // times_ holds this frame's deskew times

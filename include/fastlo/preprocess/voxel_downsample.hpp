@@ -35,21 +35,24 @@ class VoxelDownsampler {
     detail::reserve_touched(keys_, kBlock, std::uint64_t{0});
   }
 
-  /// Downsample in into out (cleared first). voxel_size must be > 0.
+  /// Downsample in into out (cleared first). voxel_size must be > 0. With kFirst, `index`
+  /// (when given; cleared first) receives the input index of each output point.
   template <class P>
   void apply(const std::vector<P>& in, double voxel_size, std::vector<P>& out,
-             VoxelMode mode = VoxelMode::kFirst) {
-    apply_cropped(in, RangeConfig{}, voxel_size, out, mode);
+             VoxelMode mode = VoxelMode::kFirst, std::vector<std::uint32_t>* index = nullptr) {
+    apply_cropped(in, RangeConfig{}, voxel_size, out, mode, index);
   }
 
   /// Range crop and downsample in the same pass.
   template <class P>
   void apply_cropped(const std::vector<P>& in, const RangeConfig& range, double voxel_size,
-                     std::vector<P>& out, VoxelMode mode = VoxelMode::kFirst) {
+                     std::vector<P>& out, VoxelMode mode = VoxelMode::kFirst,
+                     std::vector<std::uint32_t>* index = nullptr) {
     point::require_point<P>();
     check_size(voxel_size);
     const double inv = 1.0 / voxel_size;
     out.clear();
+    if (index) index->clear();
     table_.reset(table_size(in.size()));
     if (mode == VoxelMode::kCentroid) sums_.clear();
     // Per block of input points: first every key (no table access), then the probes in input
@@ -75,6 +78,7 @@ class VoxelDownsampler {
             table_.find_or_insert(key, static_cast<std::uint32_t>(out.size()));
         if (inserted) {
           out.push_back(p);
+          if (index) index->push_back(static_cast<std::uint32_t>(b0 + i));
           if (mode == VoxelMode::kCentroid)
             sums_.emplace_back(point::x(p), point::y(p), point::z(p), 1.0);
         } else if (mode == VoxelMode::kCentroid) {
