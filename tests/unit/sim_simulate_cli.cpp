@@ -4,12 +4,14 @@
 #include <simulator.hpp>
 #include <test_data.hpp>
 
+#include <fastlo/core/lie.hpp>
 #include <fastlo/io/kitti.hpp>
 #include <fastlo/io/ply.hpp>
 #include <fastlo/io/trajectory.hpp>
 
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -162,6 +164,56 @@ TEST_CASE("sim: fastlo_simulate writes MID360-like PLY scans with absolute times
     CHECK(tmax > 0.1 * (k + 1) - 1e-3);
   }
   CHECK(lidar[2].translation().x() == Approx(1.0).margin(0.02));
+}
+
+TEST_CASE("sim: a distorted drive's ground truth is at the middle of each sweep",
+          "[sim][program]") {
+  SIM_REQUIRE_PROGRAM();
+  // The odometry deskews to the middle of the sweep and reports that pose; an undistorted
+  // sweep is cast from its start. So with --distortion on, pose k is the pose 0.05 s after the
+  // undistorted drive's pose k (both relative to their own first pose): nearly the geodesic
+  // midpoint of the undistorted poses k and k + 1 (not exactly: pitch and roll follow the
+  // ground). Had it stayed at the start, the two files would be equal.
+  const fs::path root = fastlo_test::tmp_dir("sim_cli_pose_time");
+  const std::string common =
+      " --frames 121 --seed 3 --trajectory zigzag --speed 10 --noise 0 --dropout 0 --threads 2";
+  REQUIRE(run("--out \"" + (root / "on").string() + "\" --distortion on" + common,
+              root / "on.log") == 0);
+  REQUIRE(run("--out \"" + (root / "off").string() + "\" --distortion off" + common,
+              root / "off.log") == 0);
+  const auto on = io::read_kitti_poses(root / "on" / "poses_lidar.txt");
+  const auto off = io::read_kitti_poses(root / "off" / "poses_lidar.txt");
+  REQUIRE(on.size() == 121);
+  REQUIRE(off.size() == 121);
+  const auto mid = [&](std::size_t k) {
+    return SE3d(off[k] * se3::exp(0.5 * se3::log(se3::inverse(off[k]) * off[k + 1])));
+  };
+  const SE3d inv0 = se3::inverse(mid(0));
+  std::size_t turning = 0;
+  double worst_start = 0.0, sum_mid = 0.0, sum_start = 0.0;  // over the turning frames
+  for (std::size_t k = 0; k + 1 < off.size(); ++k) {
+    const SE3d e = se3::inverse(inv0 * mid(k)) * on[k];
+    CHECK(e.translation().norm() < 0.02);
+    // A corner's frames (19 of these 120), where the start convention is a half step's turn
+    // off. Where the yaw rate steps within a frame, the midpoint is up to ~0.4 deg off too.
+    if (se3::angle(se3::inverse(off[k]) * off[k + 1]) > 1.0 * M_PI / 180.0) {
+      const double at_start = se3::angle(se3::inverse(off[k]) * on[k]);
+      ++turning;
+      sum_mid += se3::angle(e);
+      sum_start += at_start;
+      worst_start = std::max(worst_start, at_start);
+    }
+  }
+  INFO("turning frames " << turning << ": rotation against the middle " << sum_mid * 180.0 / M_PI
+                         << " deg in all, against the start " << sum_start * 180.0 / M_PI
+                         << " (up to " << worst_start * 180.0 / M_PI << " deg)");
+  CHECK(turning >= 10);
+  CHECK(worst_start > 1.0 * M_PI / 180.0);
+  CHECK(sum_mid < 0.05 * sum_start);  // measured 0.52 against 45.3 deg
+  // Stamps still give each scan's start.
+  const auto times = io::read_times(root / "on" / "times.txt");
+  REQUIRE(times.size() == 121);
+  CHECK(times[7] == Approx(0.7).margin(1e-9));
 }
 
 TEST_CASE("sim: fastlo_simulate rejects bad arguments", "[sim][program]") {
