@@ -169,34 +169,23 @@ double zigzag_drift(const ZigzagDrive& d, int deskew_iterations, int* refinement
   return drift_percent(d.gt, odo.poses());
 }
 
-TEST_CASE("deskew refinement: a distorted fast zigzag is tracked, with both maps",
-          "[odometry][sim][deskew]") {
+TEMPLATE_TEST_CASE("deskew refinement: a distorted fast zigzag is tracked",
+                   "[odometry][sim][deskew]", correspondence::SurfelMap,
+                   correspondence::KdTreePlaneMap) {
   // Deskewed with the constant-velocity motion alone, every turn's start and end is deskewed
   // with the wrong yaw rate and the drive drifts 4.3 % (both maps; 48 % / 5.2 % on the 400-frame
   // drive in docs/benchmarks.md). Refined towards each frame's registered motion: 0.078 %
   // (SurfelMap) and 0.084 % (KD-tree), ~0.85 refinements a frame.
   const ZigzagDrive d(200);
   int refs_off = 0, refs_on = 0;
-  SECTION("SurfelMap") {
-    const double off = zigzag_drift<correspondence::SurfelMap>(d, 0, &refs_off);
-    const double on = zigzag_drift<correspondence::SurfelMap>(d, 3, &refs_on);
-    INFO("drift: constant-velocity deskew " << off << " %, refined " << on << " % ("
-                                            << refs_on << " refinements)");
-    CHECK(refs_off == 0);
-    CHECK(refs_on > 100);
-    CHECK(on < 0.15);
-    CHECK(off > 10 * on);
-  }
-  SECTION("KdTreePlaneMap") {
-    const double off = zigzag_drift<correspondence::KdTreePlaneMap>(d, 0, &refs_off);
-    const double on = zigzag_drift<correspondence::KdTreePlaneMap>(d, 3, &refs_on);
-    INFO("drift: constant-velocity deskew " << off << " %, refined " << on << " % ("
-                                            << refs_on << " refinements)");
-    CHECK(refs_off == 0);
-    CHECK(refs_on > 100);
-    CHECK(on < 0.15);
-    CHECK(off > 10 * on);
-  }
+  const double off = zigzag_drift<TestType>(d, 0, &refs_off);
+  const double on = zigzag_drift<TestType>(d, 3, &refs_on);
+  INFO("drift: constant-velocity deskew " << off << " %, refined " << on << " % (" << refs_on
+                                          << " refinements)");
+  CHECK(refs_off == 0);
+  CHECK(refs_on > 100);
+  CHECK(on < 0.15);
+  CHECK(off > 10 * on);
 }
 
 TEMPLATE_LIST_TEST_CASE("reserve_scan_points allocates ahead but changes no pose", "[odometry][sim]",
