@@ -3,11 +3,13 @@
 // the bound on how far that change moves a point.
 #include <fastlo/core/lie.hpp>
 #include <fastlo/preprocess/deskew.hpp>
+#include <fastlo/preprocess/voxel_downsample.hpp>
 
 #include <catch2/catch.hpp>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 #include <random>
 #include <vector>
@@ -86,4 +88,31 @@ TEST_CASE("deskew: deskew_change bounds how far a point at the lever moves", "[d
   SE3d bad = turning;
   bad.linear()(0, 0) = std::numeric_limits<double>::infinity();
   CHECK(std::isinf(preprocess::deskew_change(straight, bad, 0.1, -0.05, 0.05, 10.0)));
+}
+
+TEST_CASE("deskew: the source voxel pass names each registered point's frame voxel",
+          "[deskew][voxel]") {
+  // Odometry moves the registered points by their frame voxel's time: the index the
+  // downsampler reports must name, for every output point, the input point it is.
+  Cloud in;
+  std::vector<double> times;
+  sweep(in, times, 5000);
+  in.push_back(Eigen::Vector3f(std::numeric_limits<float>::quiet_NaN(), 0.0f, 0.0f));  // dropped
+  in.push_back(in[17]);  // a repeat: its voxel's first point is in[17]
+  preprocess::VoxelDownsampler ds;
+  Cloud out;
+  std::vector<std::uint32_t> index{99, 98};  // cleared by the call
+  ds.apply(in, 1.5, out, preprocess::VoxelMode::kFirst, &index);
+  REQUIRE(index.size() == out.size());
+  REQUIRE(out.size() > 1000);
+  REQUIRE(out.size() < in.size() - 2);
+  for (std::size_t i = 0; i < out.size(); ++i) {
+    REQUIRE(index[i] < in.size());
+    REQUIRE(out[i] == in[index[i]]);
+    if (i > 0) REQUIRE(index[i] > index[i - 1]);  // voxels in the order they were first hit
+  }
+  // The same output as without an index.
+  Cloud plain;
+  ds.apply(in, 1.5, plain);
+  CHECK(plain == out);
 }

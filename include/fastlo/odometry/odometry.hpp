@@ -9,8 +9,8 @@
 /// (Map policy) with IRLS weights (Kernel policy); (6) on keyframes, the deskewed frame points go
 /// into the map in the world frame, and the map prunes what is out of range. With deskew on,
 /// (5) is followed by the deskew refinement (PipelineConfig::deskew_iterations): the sweep is
-/// deskewed again with its own registered motion and registered again while that motion
-/// differs from the one it was deskewed with.
+/// deskewed again, halfway towards its own registered motion, and registered again, while that
+/// still moves its points by more than a tolerance.
 ///
 /// Poses are T_world_sensor in double, world = the first scan's sensor frame. When registration
 /// fails the pose falls back to the prediction and the result says so; a pose is never NaN.
@@ -84,8 +84,8 @@ struct FrameResult {
   bool rejected = false;
   /// True when the inlier ratio collapsed and yaw-perturbed guesses were tried.
   bool retried = false;
-  /// Times the sweep was deskewed again with its own registered motion and re-registered
-  /// (PipelineConfig::deskew_iterations).
+  /// Times the sweep was deskewed again towards its own registered motion and re-registered,
+  /// an undone attempt included (PipelineConfig::deskew_iterations).
   int deskew_refinements = 0;
   std::size_t raw_points = 0;     ///< points handed in
   std::size_t invalid_points = 0; ///< non-finite or outside the range crop
@@ -530,11 +530,11 @@ class Odometry {
   /// Deskew refinement (PipelineConfig::deskew_iterations): deskew the registered points again,
   /// with the motion halfway (in the Lie algebra) between the one they are deskewed with and
   /// the frame's registered motion, and register again from the registered pose, while that
-  /// moves a point 10 m away by more than the tolerance. A
-  /// registration that fails, or whose inlier ratio collapses against the one before it
-  /// (retry_inlier_drop), ends the refinement and is dropped: the frame keeps the last good
-  /// registration and the deskew it was made with. The frame's points and moments (the map's
-  /// input) are moved to that deskew once, at the end.
+  /// moves a point 10 m away by more than the tolerance. A registration that fails, or whose
+  /// inlier ratio collapses against the one before it (retry_inlier_drop), ends the refinement
+  /// and is dropped: the frame keeps the last good registration and the deskew it was made
+  /// with. The frame's points and moments (the map's input) are moved to that deskew once, at
+  /// the end.
   void refine_deskew(double dt, FrameResult& out) {
     const PipelineConfig& pc = cfg_.pipeline;
     if (!have_times_ || poses_.empty() || pc.deskew_iterations == 0) return;
@@ -614,7 +614,7 @@ class Odometry {
   std::vector<double> times_;
   std::vector<std::uint32_t> source_index_;  // frame_ index of each source_ point (with times)
   Cloud source_kept_;                        // source_ before a refinement (refine_deskew)
-  SE3d deskew_motion_ = SE3d::Identity();  // the motion frame_ is deskewed with
+  SE3d deskew_motion_ = SE3d::Identity();  // the motion source_ (and frame_) is deskewed with
   double t_lo_ = 0.0, t_hi_ = 0.0;         // times_' range (seconds from the reference)
   bool have_times_ = false;                // times_ holds this frame's deskew times
   std::vector<VoxelMoments> moments_;

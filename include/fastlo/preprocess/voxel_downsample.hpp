@@ -35,8 +35,9 @@ class VoxelDownsampler {
     detail::reserve_touched(keys_, kBlock, std::uint64_t{0});
   }
 
-  /// Downsample in into out (cleared first). voxel_size must be > 0. With kFirst, `index`
-  /// (when given; cleared first) receives the input index of each output point.
+  /// Downsample in into out (cleared first). voxel_size must be > 0. `index`, when given, is
+  /// cleared and receives for each output point the input index of its voxel's first point
+  /// (with kFirst: of the output point itself).
   template <class P>
   void apply(const std::vector<P>& in, double voxel_size, std::vector<P>& out,
              VoxelMode mode = VoxelMode::kFirst, std::vector<std::uint32_t>* index = nullptr) {
