@@ -490,18 +490,16 @@ class Odometry {
     }
     out.invalid_points = invalid;
     out.frame_points = frame_.size();
-    // The motion the frame is deskewed with (identity: not deskewed), and whether its times
-    // are set up for deskew (refine_deskew).
+    // The motion the frame is deskewed with (identity: not deskewed). times_ holds one time
+    // per frame voxel exactly when the frame is to be deskewed (refine_deskew tests that).
     deskew_motion_ = SE3d::Identity();
-    have_times_ = false;
-    if (want_time && !frame_.empty()) {
+    if (!times_.empty()) {
       // Point times relative to the middle of the sweep, the reference time of the pose (as in
       // KITTI, whose Velodyne faces forward, towards the cameras, mid-sweep).
       const double t_ref = 0.5 * (t_min + t_max);
       for (double& t : times_) t -= t_ref;
       t_lo_ = t_min - t_ref;
       t_hi_ = t_max - t_ref;
-      have_times_ = true;
       // Without two poses there is no velocity: the second frame is deskewed by refine_deskew.
       if (poses_.size() >= 2) {
         preprocess::SweepInterpolator interp;
@@ -514,7 +512,7 @@ class Odometry {
     // With times, each registered point's frame voxel too: the refinement moves the
     // registered points by their own times (refine_deskew).
     source_ds_.apply(frame_, pc.source_voxel_size, source_, preprocess::VoxelMode::kFirst,
-                     have_times_ ? &source_index_ : nullptr);
+                     times_.empty() ? nullptr : &source_index_);
     out.source_points = source_.size();
   }
 
@@ -537,7 +535,7 @@ class Odometry {
   /// the end.
   void refine_deskew(double dt, FrameResult& out) {
     const PipelineConfig& pc = cfg_.pipeline;
-    if (!have_times_ || poses_.empty() || pc.deskew_iterations == 0) return;
+    if (times_.empty() || poses_.empty() || pc.deskew_iterations == 0) return;
     constexpr double kLever = 10.0;  // metres: the point whose displacement is bounded
     const SE3d frame_motion = deskew_motion_;  // what frame_ is deskewed with
     for (int k = 0; k < pc.deskew_iterations; ++k) {
@@ -616,7 +614,6 @@ class Odometry {
   Cloud source_kept_;                        // source_ before a refinement (refine_deskew)
   SE3d deskew_motion_ = SE3d::Identity();  // the motion source_ (and frame_) is deskewed with
   double t_lo_ = 0.0, t_hi_ = 0.0;         // times_' range (seconds from the reference)
-  bool have_times_ = false;                // times_ holds this frame's deskew times
   std::vector<VoxelMoments> moments_;
 };
 
