@@ -554,10 +554,8 @@ class Odometry {
       preprocess::SweepInterpolator interp;
       if (!interp.init_change(deskew_motion_, motion, dt, t_lo_, t_hi_)) break;
       source_kept_ = source_;
-      for (std::size_t i = 0; i < source_.size(); ++i) {
-        const preprocess::SweepInterpolator::Affine M = interp.at(times_[source_index_[i]]);
-        source_[i] = M.leftCols<3>() * source_[i] + M.col(3);
-      }
+      for (std::size_t i = 0; i < source_.size(); ++i)
+        source_[i] = interp.apply(times_[source_index_[i]], source_[i]);
       RegistrationResult next = icp_.align(source_, map_, kernel_, cur.pose);
       ++out.deskew_refinements;
       if (!next.ok() || !next.pose.matrix().allFinite() ||

@@ -52,6 +52,11 @@ class SweepInterpolator {
     const float f = static_cast<float>(u - j);
     return knots_[j] + f * (knots_[j + 1] - knots_[j]);
   }
+  /// p (coordinates at time tau) in the reference frame: at(tau) applied to p.
+  Vec3f apply(double tau, const Vec3f& p) const {
+    const Affine M = at(tau);
+    return M.leftCols<3>() * p + M.col(3);
+  }
 
  private:
   bool fill(const Vec6d& xi_from, const SE3d& to, double frame_period, double t_lo, double t_hi) {
@@ -101,10 +106,7 @@ inline void deskew(Cloud& pts, const std::vector<double>& times, const SE3d& fra
   const auto [lo, hi] = std::minmax_element(times.begin(), times.end());
   SweepInterpolator interp;
   if (!interp.init(frame_motion, frame_period, *lo, *hi)) return;
-  for (std::size_t i = 0; i < pts.size(); ++i) {
-    const SweepInterpolator::Affine M = interp.at(times[i]);
-    pts[i] = M.leftCols<3>() * pts[i] + M.col(3);
-  }
+  for (std::size_t i = 0; i < pts.size(); ++i) pts[i] = interp.apply(times[i], pts[i]);
 }
 
 }  // namespace fastlo::preprocess
