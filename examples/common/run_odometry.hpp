@@ -60,7 +60,8 @@ struct FrameRecord {
   SE3d pose = SE3d::Identity();
   FrameStatus status = FrameStatus::kFirstFrame;
   FrameTiming timing{};
-  /// Reading the scan file (ms) and read + process (ms).
+  /// Reading the scan file (ms) and read + process (ms; the pipeline's construction before the
+  /// first frame is in neither).
   double read_ms = 0.0;
   double with_io_ms = 0.0;
   std::size_t raw_points = 0;
@@ -208,8 +209,11 @@ RunResult run(const ProgramConfig& cfg, const FrameSource<Point>& src, const Run
       slam = std::make_unique<SlamType>(slam_config(cfg.loop, ocfg),
                                         make_kernel<Kernel>(cfg.kernels));
     }
+    // The pipeline is built before the first frame (its buffers and map tables allocated and
+    // touched: ~40 ms for kitti.yaml); that is no frame's time, so with_io restarts after it.
+    const auto t1 = std::chrono::steady_clock::now();
     const FrameResult fr = slam->process(scan, rec.stamp);
-    rec.with_io_ms = detail::ms_since(t0);
+    rec.with_io_ms = rec.read_ms + detail::ms_since(t1);
     rec.pose = slam->odometry_trajectory().back();
     rec.status = fr.status;
     rec.timing = fr.timing;
@@ -252,7 +256,8 @@ RunFn<Point> select_run(MapKind map, KernelKind kern) {
 /// The summary lines on out:
 ///   frames=N median_ms=X p99_ms=Y fps=Z        (preprocess + register + map update per frame)
 ///   with_io: median_ms=X p99_ms=Y fps=Z        (the same plus reading the scan file and, with
-///                                               loop closure on, its work in Slam::process)
+///                                               loop closure on, its work in Slam::process;
+///                                               not the pipeline's construction)
 ///   status: first_frame=.. tracked=.. degenerate=.. prediction_only=.. too_few_points=..
 /// and, only with loop closure on (nothing is printed for it when off):
 ///   loops: accepted=N keyframes=K verified=V verify_median_ms=X
