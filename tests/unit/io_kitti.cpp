@@ -143,6 +143,42 @@ TEST_CASE("KITTI vertical correction matches the KISS-ICP rotation", "[io][kitti
   for (std::size_t i = 0; i < in.size(); ++i) CHECK(raw[i].z == in[i].z);
 }
 
+TEST_CASE("KITTI vertical correction: the block path and the point path give the same bits",
+          "[io][kitti]") {
+  // An all-finite scan is corrected in blocks (VerticalCorrection::apply_n, four points at a
+  // time with AVX2); one with a non-finite record goes through the compacting loop, a point at
+  // a time (apply). The points they share must come out identical, whatever the build's SIMD.
+  const auto dir = fastlo_test::tmp_dir("io_kitti_vc_paths");
+  std::mt19937 rng(17);
+  std::uniform_real_distribution<float> u(-80.f, 80.f);
+  std::vector<PointXYZI> in(1003);  // not a multiple of 4 or of the block: the scalar tails too
+  for (std::size_t i = 0; i < in.size(); ++i) {
+    in[i] = {u(rng), u(rng), 0.05f * u(rng), static_cast<float>(i)};
+    if (i % 97 == 0) in[i].x = in[i].y = 0.0f;            // on the z axis: kept as it is
+    if (i % 89 == 0) in[i].x = 1e-30f, in[i].y = -2e-30f;  // h tiny but not zero
+  }
+  io::write_kitti_bin(dir / "finite.bin", in);
+  std::vector<PointXYZI> with_nan = in;
+  with_nan.insert(with_nan.begin() + 500,
+                  PointXYZI{std::numeric_limits<float>::quiet_NaN(), 0.f, 0.f, 0.f});
+  io::write_kitti_bin(dir / "nan.bin", with_nan);
+  io::ReadOptions opt;
+  opt.vertical_correction_deg = 0.205;
+  const auto a = io::read_kitti_bin(dir / "finite.bin", opt);
+  const auto b = io::read_kitti_bin(dir / "nan.bin", opt);
+  REQUIRE(a.size() == in.size());
+  REQUIRE(b.size() == in.size());
+  std::size_t moved = 0, differ = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    differ += std::memcmp(&a[i], &b[i], sizeof(PointXYZI)) != 0;
+    moved += a[i].z != in[i].z;
+  }
+  CHECK(differ == 0);
+  CHECK(moved > 900);  // the correction did run on both
+  CHECK(a[97].z == in[97].z);
+  CHECK(a[97].x == 0.0f);
+}
+
 TEST_CASE("KITTI: write/read round trip is exact", "[io][kitti]") {
   const auto dir = fastlo_test::tmp_dir("io_kitti_rt");
   std::mt19937 rng(3);

@@ -25,6 +25,11 @@
 #include <string_view>
 #include <vector>
 
+#if defined(__AVX2__) && defined(__FMA__) && !defined(FASTLO_NO_SIMD)
+#include <immintrin.h>
+#define FASTLO_KITTI_VC_AVX2 1
+#endif
+
 namespace fastlo::io {
 
 namespace detail {
@@ -57,15 +62,52 @@ struct VerticalCorrection {
     s = std::sin(rad);
   }
   /// Rodrigues' formula about k = (p x e_z)/|p x e_z| reduces to this: the horizontal distance h
-  /// and z rotate in their plane. Points on the z axis have no such axis and stay put.
+  /// and z rotate in their plane. Points on the z axis have no such axis and stay put. With FMA
+  /// the products are fused explicitly (so the result does not depend on how the compiler
+  /// contracts them), as apply_n fuses them four points at a time: both give the same bits.
   void apply(float& x, float& y, float& z) const {
     const double dx = x, dy = y, dz = z;
+#ifdef __FMA__
+    const double h = std::sqrt(std::fma(dx, dx, dy * dy));
+    if (!(h > 0.0)) return;
+    const double k = std::fma(h, c, -(dz * s)) / h;
+    z = static_cast<float>(std::fma(dz, c, h * s));
+#else
     const double h = std::sqrt(dx * dx + dy * dy);
     if (!(h > 0.0)) return;
     const double k = (h * c - dz * s) / h;
+    z = static_cast<float>(dz * c + h * s);
+#endif
     x = static_cast<float>(dx * k);
     y = static_cast<float>(dy * k);
-    z = static_cast<float>(dz * c + h * s);
+  }
+
+  /// apply() to points i < n given as coordinate arrays: with AVX2 and FMA four at a time,
+  /// the axis case selected instead of branched on (the scalar loop does not vectorise: its
+  /// square root and division are ~0.5 ms of reading a 124k-point scan).
+  void apply_n(float* x, float* y, float* z, std::size_t n) const {
+    std::size_t i = 0;
+#ifdef FASTLO_KITTI_VC_AVX2
+    const __m256d vcos = _mm256_set1_pd(c), vsin = _mm256_set1_pd(s);
+    const __m256d zero = _mm256_setzero_pd();
+    for (; i + 4 <= n; i += 4) {
+      const __m256d dx = _mm256_cvtps_pd(_mm_loadu_ps(x + i));
+      const __m256d dy = _mm256_cvtps_pd(_mm_loadu_ps(y + i));
+      const __m256d dz = _mm256_cvtps_pd(_mm_loadu_ps(z + i));
+      const __m256d h = _mm256_sqrt_pd(_mm256_fmadd_pd(dx, dx, _mm256_mul_pd(dy, dy)));
+      const __m256d off_axis = _mm256_cmp_pd(h, zero, _CMP_GT_OQ);
+      const __m256d k = _mm256_div_pd(_mm256_fmsub_pd(h, vcos, _mm256_mul_pd(dz, vsin)), h);
+      // On the axis (h = 0: k is 0 / 0) the input is kept; it converts back exactly.
+      const __m256d nx = _mm256_blendv_pd(dx, _mm256_mul_pd(dx, k), off_axis);
+      const __m256d ny = _mm256_blendv_pd(dy, _mm256_mul_pd(dy, k), off_axis);
+      const __m256d nz = _mm256_blendv_pd(dz, _mm256_fmadd_pd(dz, vcos, _mm256_mul_pd(h, vsin)),
+                                          off_axis);
+      _mm_storeu_ps(x + i, _mm256_cvtpd_ps(nx));
+      _mm_storeu_ps(y + i, _mm256_cvtpd_ps(ny));
+      _mm_storeu_ps(z + i, _mm256_cvtpd_ps(nz));
+    }
+#endif
+    for (; i < n; ++i) apply(x[i], y[i], z[i]);
   }
 };
 
@@ -107,14 +149,32 @@ void append_kitti_records(const char* bytes, std::size_t n, std::vector<P>& out,
     const std::size_t base = out.size();
     out.resize(base + n);
     P* dst = out.data() + base;
-    bool left_range = false;
-    for (std::size_t k = 0; k < n; ++k) {
-      load(k, v);
-      if (vc.active) {
-        vc.apply(v[0], v[1], v[2]);
-        left_range |= !finite(v);
+    if (!vc.active) {
+      for (std::size_t k = 0; k < n; ++k) {
+        load(k, v);
+        dst[k] = make(v);
       }
-      dst[k] = make(v);
+      return;
+    }
+    // The correction in blocks of coordinate arrays (VerticalCorrection::apply_n).
+    constexpr std::size_t kBlock = 256;
+    float xs[kBlock], ys[kBlock], zs[kBlock], is[kBlock];
+    bool left_range = false;
+    for (std::size_t k0 = 0; k0 < n; k0 += kBlock) {
+      const std::size_t m = std::min(kBlock, n - k0);
+      for (std::size_t j = 0; j < m; ++j) {
+        load(k0 + j, v);
+        xs[j] = v[0];
+        ys[j] = v[1];
+        zs[j] = v[2];
+        is[j] = v[3];
+      }
+      vc.apply_n(xs, ys, zs, m);
+      for (std::size_t j = 0; j < m; ++j) {
+        const float w[4] = {xs[j], ys[j], zs[j], is[j]};
+        left_range |= !finite(w);
+        dst[k0 + j] = make(w);
+      }
     }
     if (!left_range) return;
     out.resize(base);  // a rotated point left float range (only near FLT_MAX): redo, dropping it
