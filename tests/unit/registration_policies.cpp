@@ -209,6 +209,41 @@ TEST_CASE("parallel reduction layout is deterministic: same result for any chunk
   check(kernel::Pko{}, kernel::Pko{});
 }
 
+TEMPLATE_TEST_CASE("kept match caches: a second registration answers as a fresh one",
+                   "[registration]", correspondence::SurfelMap, correspondence::KdTreePlaneMap) {
+  // Odometry registers a frame several times against one map (retry scouts, deskew
+  // refinements: the same points, moved a little). Caches::kKeepSameMap starts each from the
+  // match caches the last left; the answers must be a fresh solver's, bit for bit.
+  SceneOptions o;
+  o.noise = 0.01;
+  TestType map;
+  map.insert(make_scene(o), Vec3d::Zero());
+  o.seed = 78;
+  Cloud src = fastlo_test::to_sensor(make_scene(o), known_motion(), 40.0);
+  using Icp = PointToPlaneIcp<>;
+  kernel::Huber k;
+  Icp kept;
+  const RegistrationResult first = kept.align(src, map, k, SE3d::Identity());
+  REQUIRE(first.ok());
+  // Start elsewhere (a yaw scout), with the points moved by a few millimetres (a re-deskew).
+  for (std::size_t i = 0; i < src.size(); ++i)
+    src[i] += Vec3f(0.002f, -0.001f, 0.0015f) * static_cast<float>(i % 5);
+  SE3d guess = first.pose;
+  guess.linear() = guess.linear() * Eigen::AngleAxisd(0.03, Vec3d::UnitZ()).toRotationMatrix();
+  for (const SE3d& start : {guess, first.pose}) {
+    const RegistrationResult again = kept.align(src, map, k, start, Icp::Caches::kKeepSameMap);
+    const RegistrationResult fresh = Icp().align(src, map, k, start);
+    REQUIRE(fresh.ok());
+    CHECK(again.pose.matrix() == fresh.pose.matrix());
+    CHECK(again.iterations == fresh.iterations);
+    CHECK(again.inliers == fresh.inliers);
+  }
+  // Fewer points than the caches were filled for: kept is not possible, and not attempted.
+  src.resize(src.size() / 2);
+  const RegistrationResult half = kept.align(src, map, k, first.pose, Icp::Caches::kKeepSameMap);
+  CHECK(half.pose.matrix() == Icp().align(src, map, k, first.pose).pose.matrix());
+}
+
 TEMPLATE_TEST_CASE("the covariance estimate predicts the spread of the registered poses",
                    "[registration][covariance]", correspondence::SurfelMap,
                    correspondence::KdTreePlaneMap) {

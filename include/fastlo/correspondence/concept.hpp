@@ -23,7 +23,9 @@
 /// that gives the answer of match(q, out) while using, and updating, what the cache keeps from
 /// the previous query of the same source point. PointToPlaneIcp keeps one default-constructed
 /// cache per source point for the length of one align() call (the map does not change
-/// meanwhile), so a map can start each Gauss-Newton iteration's search from the last one's.
+/// meanwhile), so a map can start each Gauss-Newton iteration's search from the last one's;
+/// with PointToPlaneIcp::Caches::kKeepSameMap also across the align() calls of one frame (the
+/// odometry's retries and deskew refinements), whose points may start anywhere.
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 

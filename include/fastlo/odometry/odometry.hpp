@@ -262,15 +262,19 @@ class Odometry {
               retry_[best].kind == RetryKind::kYaw &&
               scout.inlier_ratio() >= pc.retry_inlier_drop * inlier_ratio_)
             break;
-          const RegistrationConfig& rc = c.kind == RetryKind::kWideGate ? quick_wide : quick;
-          RegistrationResult r = PointToPlaneIcp<>(rc).align(source_, map_, kernel_, c.guess);
+          // Scouted by the frame's own solver, with the scouting configuration: every
+          // registration of a frame shares its map and points, so each starts from the match
+          // caches the last one left (the same answers, found sooner).
+          icp_.config() = c.kind == RetryKind::kWideGate ? quick_wide : quick;
+          RegistrationResult r = icp_.align(source_, map_, kernel_, c.guess, kKeepCaches);
           if (r.ok() && (best == retry_.size() || r.inliers > scout.inliers)) {
             best = i;
             scout = r;
           }
         }
+        icp_.config() = pc.registration;
         if (best < retry_.size()) {
-          RegistrationResult alt = icp_.align(source_, map_, kernel_, scout.pose);
+          RegistrationResult alt = icp_.align(source_, map_, kernel_, scout.pose, kKeepCaches);
           // A yaw retry wins by explaining more points; a shifted or wide one only when it is
           // not degenerate itself.
           const bool take = retry_[best].kind == RetryKind::kYaw
@@ -556,7 +560,7 @@ class Odometry {
       source_kept_ = source_;
       for (std::size_t i = 0; i < source_.size(); ++i)
         source_[i] = interp.apply(times_[source_index_[i]], source_[i]);
-      RegistrationResult next = icp_.align(source_, map_, kernel_, cur.pose);
+      RegistrationResult next = icp_.align(source_, map_, kernel_, cur.pose, kKeepCaches);
       ++out.deskew_refinements;
       if (!next.ok() || !next.pose.matrix().allFinite() ||
           next.inlier_ratio() < pc.retry_inlier_drop * cur.inlier_ratio()) {
@@ -574,6 +578,8 @@ class Odometry {
   Map map_;
   Kernel kernel_;
   PointToPlaneIcp<> icp_;
+  // A frame's registrations after its first: the map and source_'s order have not changed.
+  static constexpr auto kKeepCaches = PointToPlaneIcp<>::Caches::kKeepSameMap;
   std::vector<SE3d> poses_;
   SE3d velocity_motion_ = SE3d::Identity();
   SE3d last_keyframe_ = SE3d::Identity();

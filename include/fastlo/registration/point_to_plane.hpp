@@ -297,10 +297,22 @@ class PointToPlaneIcp {
       detail::reserve_touched(cache_bytes_, cache_bytes_for<Map>(n), static_cast<unsigned char>(0));
   }
 
+  /// Whether align() may start from the match caches its previous call left (maps with a
+  /// MatchCache; the others have nothing to keep).
+  enum class Caches {
+    kFresh,  ///< start without them
+    /// Keep them. The caller guarantees that the map is the previous call's and has not changed
+    /// since, and that source holds the same points in the same order (moved or not): each
+    /// cache is then still exact (a match answers as without it, bit for bit, only sooner),
+    /// while a changed map would leave them pointing into freed memory. Ignored, as kFresh,
+    /// when the previous call had another map, map type or number of points.
+    kKeepSameMap,
+  };
+
   /// Align source (sensor frame) to map, starting from initial (T_world_sensor).
   template <class Map, class Kernel>
   RegistrationResult align(const Cloud& source, const Map& map, Kernel& kernel,
-                           const SE3d& initial) {
+                           const SE3d& initial, Caches caches_use = Caches::kFresh) {
     correspondence::require_map<Map>();
     kernel::require_kernel<Kernel>();
     RegistrationResult res;
@@ -333,7 +345,13 @@ class PointToPlaneIcp {
       void* raw = cache_bytes_.data();
       std::size_t space = cache_bytes_.size();
       caches = static_cast<Cache*>(std::align(alignof(Cache), n * sizeof(Cache), raw, space));
-      for (std::size_t i = 0; i < n; ++i) new (caches + i) Cache();
+      const bool keep = caches_use == Caches::kKeepSameMap && cache_map_ == &map &&
+                        cache_type_ == &cache_tag<Cache> && cache_points_ == n;
+      if (!keep)
+        for (std::size_t i = 0; i < n; ++i) new (caches + i) Cache();
+      cache_map_ = &map;
+      cache_type_ = &cache_tag<Cache>;
+      cache_points_ = n;
     }
     detail::IcpBuffers<Map> buf;
     buf.source = source.data();
@@ -602,6 +620,13 @@ class PointToPlaneIcp {
   std::vector<std::uint8_t> planar_;
   std::vector<std::array<double, 6>> jac_;
   std::vector<unsigned char> cache_bytes_;  // Map::MatchCache per source point (align)
+  // What the caches in cache_bytes_ were filled for (Caches::kKeepSameMap): the map, the cache
+  // type (one address per type) and the number of points.
+  template <class C>
+  static constexpr char cache_tag = 0;
+  const void* cache_map_ = nullptr;
+  const void* cache_type_ = nullptr;
+  std::size_t cache_points_ = 0;
 };
 
 /// One-shot convenience wrapper.
