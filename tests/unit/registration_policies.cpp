@@ -238,6 +238,19 @@ TEMPLATE_TEST_CASE("kept match caches: a second registration answers as a fresh 
     CHECK(again.iterations == fresh.iterations);
     CHECK(again.inliers == fresh.inliers);
   }
+  // The map changed since (a keyframe): its revision tells the solver, which starts fresh
+  // instead of reading caches that describe the old map (the KD-tree's would point into
+  // rebuilt chunks).
+  const std::uint64_t before = map.revision();
+  o.seed = 79;
+  map.insert(fastlo_test::to_sensor(make_scene(o), SE3d::Identity(), 40.0), Vec3d::Zero());
+  CHECK(map.revision() != before);
+  {
+    const RegistrationResult again = kept.align(src, map, k, guess, Icp::Caches::kKeepSameMap);
+    const RegistrationResult fresh = Icp().align(src, map, k, guess);
+    CHECK(again.pose.matrix() == fresh.pose.matrix());
+    CHECK(again.iterations == fresh.iterations);
+  }
   // Fewer points than the caches were filled for: kept is not possible, and not attempted.
   src.resize(src.size() / 2);
   const RegistrationResult half = kept.align(src, map, k, first.pose, Icp::Caches::kKeepSameMap);

@@ -26,9 +26,12 @@
 /// meanwhile), so a map can start each Gauss-Newton iteration's search from the last one's;
 /// with PointToPlaneIcp::Caches::kKeepSameMap also across the align() calls of one frame (the
 /// odometry's retries and deskew refinements), whose points may start anywhere.
+/// Optional with it: `std::uint64_t revision() const`, renewed by every change of the map
+/// (detail::MapRevision); a solver then keeps caches only while it is unchanged.
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 
+#include <cstdint>
 #include <type_traits>
 #include <utility>
 
@@ -53,6 +56,11 @@ struct has_match_cache<M, std::void_t<typename M::MatchCache,
     : std::bool_constant<std::is_trivially_copyable_v<typename M::MatchCache> &&
                          std::is_default_constructible_v<typename M::MatchCache>> {};
 template <class M, class = void>
+struct has_revision : std::false_type {};
+template <class M>
+struct has_revision<M, std::void_t<decltype(std::declval<const M&>().revision())>>
+    : std::is_convertible<decltype(std::declval<const M&>().revision()), std::uint64_t> {};
+template <class M, class = void>
 struct has_insert : std::false_type {};
 template <class M>
 struct has_insert<M, std::void_t<decltype(std::declval<M&>().insert(
@@ -71,6 +79,11 @@ inline constexpr bool is_map_v =
 /// True when M offers the cached match overload (see the top of this file).
 template <class M>
 inline constexpr bool has_match_cache_v = detail::has_match_cache<M>::value;
+
+/// True when M offers `std::uint64_t revision() const`: a number that changes whenever the map
+/// does (and differs between maps), so that kept match caches can be checked against it.
+template <class M>
+inline constexpr bool has_revision_v = detail::has_revision<M>::value;
 
 /// Checked once at each entry point that takes a map policy.
 template <class M>

@@ -42,6 +42,7 @@
 #include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/map_revision.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <nanoflann.hpp>
@@ -325,6 +326,7 @@ class KdTreePlaneMap {
       throw std::invalid_argument(
           "fastlo::correspondence::KdTreePlaneMap::insert (correspondence/kdtree_plane.hpp): "
           "sensor_origin is not finite");
+    revision_.renew();
     prune(sensor_origin);
     append(world_points, sensor_origin);
     for (auto& c : chunks_) {
@@ -402,6 +404,8 @@ class KdTreePlaneMap {
   /// Number of stored map points (occupied voxels).
   std::size_t size() const { return size_; }
   bool empty() const { return size_ == 0; }
+  /// Renewed by every change of the map (correspondence/concept.hpp).
+  std::uint64_t revision() const { return revision_.value(); }
   /// Number of chunks (each with its own tree), for inspection and benchmarks.
   std::size_t chunk_count() const { return chunks_.size(); }
   void clear() {
@@ -409,6 +413,7 @@ class KdTreePlaneMap {
     chunk_index_.clear();
     voxels_.clear();
     size_ = 0;
+    revision_.renew();
   }
 
   /// The map points (world frame), chunk by chunk in creation order, e.g. for export.
@@ -839,6 +844,7 @@ class KdTreePlaneMap {
   float radius2_ = 1.0f;
   int list_k_ = 0;  // k when the points keep neighbour lists (kMaxListK), else 0
   std::size_t size_ = 0;
+  fastlo::detail::MapRevision revision_;
   std::vector<std::unique_ptr<Chunk>> chunks_;
   tsl::robin_map<std::uint64_t, std::uint32_t, PackedKeyHash> chunk_index_;
   /// Occupied voxels of the whole map (dedup on insert; erased with their point). Our table,

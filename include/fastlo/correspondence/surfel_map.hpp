@@ -31,6 +31,7 @@
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/detail/brick_index.hpp>
+#include <fastlo/detail/map_revision.hpp>
 #include <fastlo/detail/prefetch.hpp>
 #include <fastlo/detail/reserve.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
@@ -166,6 +167,7 @@ class SurfelMap {
 
   /// Add a keyframe's points (world frame), refit the touched surfels, prune far tiles.
   void insert(const Cloud& world_points, const Vec3d& sensor_origin) {
+    revision_.renew();
     dirty_.clear();
     for (const Vec3f& pf : world_points) insert_point(pf.cast<double>());
     refit_dirty();
@@ -175,6 +177,7 @@ class SurfelMap {
   /// Add a keyframe as per-voxel moments (world frame): the statistics of every raw point at the
   /// cost of one insertion per voxel. The odometry uses this when the map offers it.
   void insert_moments(const std::vector<VoxelMoments>& blocks, const Vec3d& sensor_origin) {
+    revision_.renew();
     dirty_.clear();
     // Each block probes its level-0 voxel, a cache miss in a large map: the voxel of the block
     // kAhead places on is prefetched, and the one kAhead / 2 on is looked up (read only) to
@@ -240,6 +243,8 @@ class SurfelMap {
   /// Number of occupied level-0 voxels.
   std::size_t size() const { return voxels_.size(); }
   bool empty() const { return voxels_.empty(); }
+  /// Renewed by every change of the map (correspondence/concept.hpp).
+  std::uint64_t revision() const { return revision_.value(); }
   /// Number of level-1 cells, and of those holding a planar surfel.
   std::size_t num_cells() const { return stats_.size() - free_stats_.size(); }
   std::size_t num_planar() const {
@@ -255,6 +260,7 @@ class SurfelMap {
     surfels_.clear();
     free_stats_.clear();
     tiles_.clear();
+    revision_.renew();
   }
 
   /// Level-0 voxel centroids (world frame), e.g. for export. Order follows the hash table.
@@ -729,6 +735,7 @@ class SurfelMap {
   std::vector<CellStats> stats_;
   std::vector<Surfel> surfels_;
   std::vector<std::uint32_t> free_stats_;
+  fastlo::detail::MapRevision revision_;
   std::vector<std::uint32_t> dirty_;
   std::vector<std::uint32_t> fallback_;  // refit_dirty scratch
   std::vector<std::uint64_t> block_keys_;    // insert_moments scratch

@@ -301,11 +301,13 @@ class PointToPlaneIcp {
   /// MatchCache; the others have nothing to keep).
   enum class Caches {
     kFresh,  ///< start without them
-    /// Keep them. The caller guarantees that the map is the previous call's and has not changed
-    /// since, and that source holds the same points in the same order (moved or not): each
-    /// cache is then still exact (a match answers as without it, bit for bit, only sooner),
-    /// while a changed map would leave them pointing into freed memory. Ignored, as kFresh,
-    /// when the previous call had another map, map type or number of points.
+    /// Keep them: source holds the previous call's points in the same order (moved or not), and
+    /// the map is the previous call's, unchanged. Each cache is then still exact (a match
+    /// answers as without it, bit for bit, only sooner). Taken as kFresh when the previous call
+    /// had another map, map type or number of points, or when the map has changed since: maps
+    /// with `revision()` (both built-in ones) are checked; for others it is the caller's
+    /// promise, and a changed KD-tree-like map would leave its caches pointing into freed
+    /// memory.
     kKeepSameMap,
   };
 
@@ -345,13 +347,17 @@ class PointToPlaneIcp {
       void* raw = cache_bytes_.data();
       std::size_t space = cache_bytes_.size();
       caches = static_cast<Cache*>(std::align(alignof(Cache), n * sizeof(Cache), raw, space));
+      std::uint64_t revision = 0;
+      if constexpr (correspondence::has_revision_v<Map>) revision = map.revision();
       const bool keep = caches_use == Caches::kKeepSameMap && cache_map_ == &map &&
-                        cache_type_ == &cache_tag<Cache> && cache_points_ == n;
+                        cache_type_ == &cache_tag<Cache> && cache_points_ == n &&
+                        cache_revision_ == revision;
       if (!keep)
         for (std::size_t i = 0; i < n; ++i) new (caches + i) Cache();
       cache_map_ = &map;
       cache_type_ = &cache_tag<Cache>;
       cache_points_ = n;
+      cache_revision_ = revision;
     }
     detail::IcpBuffers<Map> buf;
     buf.source = source.data();
@@ -621,12 +627,13 @@ class PointToPlaneIcp {
   std::vector<std::array<double, 6>> jac_;
   std::vector<unsigned char> cache_bytes_;  // Map::MatchCache per source point (align)
   // What the caches in cache_bytes_ were filled for (Caches::kKeepSameMap): the map, the cache
-  // type (one address per type) and the number of points.
+  // type (one address per type), the number of points and the map's revision (0 without one).
   template <class C>
   static constexpr char cache_tag = 0;
   const void* cache_map_ = nullptr;
   const void* cache_type_ = nullptr;
   std::size_t cache_points_ = 0;
+  std::uint64_t cache_revision_ = 0;
 };
 
 /// One-shot convenience wrapper.
