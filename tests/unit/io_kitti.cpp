@@ -50,10 +50,16 @@ void check_point(const PointXYZI& p, const float (&v)[4]) {
   CHECK(p.intensity == v[3]);
 }
 
-std::string floats_as_bytes(std::initializer_list<float> v) {
-  std::string s(v.size() * 4, '\0');
-  std::memcpy(s.data(), v.begin(), s.size());
+std::string floats_as_bytes(const float* v, std::size_t n) {
+  std::string s(n * 4, '\0');
+  std::memcpy(s.data(), v, s.size());
   return s;
+}
+std::string floats_as_bytes(std::initializer_list<float> v) {
+  return floats_as_bytes(v.begin(), v.size());
+}
+std::string floats_as_bytes(const std::vector<float>& v) {
+  return floats_as_bytes(v.data(), v.size());
 }
 
 }  // namespace
@@ -138,6 +144,21 @@ TEST_CASE("KITTI vertical correction matches the KISS-ICP rotation", "[io][kitti
   CHECK(st.points_in_file == 2);
   CHECK(st.dropped_nonfinite == 1);
   CHECK(io::read_kitti_bin(edge).size() == 2);
+  // The same among eight or more points (the vector paths): the others are kept, in order.
+  std::vector<float> many;
+  for (int i = 0; i < 11; ++i) {
+    const float v = i == 5 ? big : static_cast<float>(i + 1);
+    many.insert(many.end(), {v, v, v, static_cast<float>(i)});
+  }
+  const auto edge8 = write_bytes(dir / "edge8.bin", floats_as_bytes(many));
+  const auto kept8 = io::read_kitti_bin(edge8, opt, &st);
+  REQUIRE(kept8.size() == 10);
+  CHECK(st.dropped_nonfinite == 1);
+  CHECK(kept8[4].intensity == 4.0f);
+  CHECK(kept8[5].intensity == 6.0f);
+  const auto kept8t = io::read_kitti_bin<PointXYZIT>(edge8, opt);
+  REQUIRE(kept8t.size() == 10);
+  CHECK(kept8t[5].z == kept8[5].z);
   // Off by default: bit-for-bit what was stored.
   const auto raw = io::read_kitti_bin(dir / "s.bin");
   for (std::size_t i = 0; i < in.size(); ++i) CHECK(raw[i].z == in[i].z);
@@ -145,9 +166,9 @@ TEST_CASE("KITTI vertical correction matches the KISS-ICP rotation", "[io][kitti
 
 TEST_CASE("KITTI vertical correction: the block path and the point path give the same bits",
           "[io][kitti]") {
-  // An all-finite scan is corrected in blocks (VerticalCorrection::apply_n, four points at a
-  // time with AVX2); one with a non-finite record goes through the compacting loop, a point at
-  // a time (apply). The points they share must come out identical, whatever the build's SIMD.
+  // An all-finite scan is corrected eight points at a time with AVX2 (VerticalCorrection::
+  // apply8: on PointXYZI records directly, for other point types on coordinate arrays); one
+  // with a non-finite record goes through the compacting loop, a point at a time (apply). The points they share must come out identical, whatever the build's SIMD.
   const auto dir = fastlo_test::tmp_dir("io_kitti_vc_paths");
   std::mt19937 rng(17);
   std::uniform_real_distribution<float> u(-80.f, 80.f);
@@ -175,6 +196,14 @@ TEST_CASE("KITTI vertical correction: the block path and the point path give the
   }
   CHECK(differ == 0);
   CHECK(moved > 900);  // the correction did run on both
+  // PointXYZI records are corrected eight at a time in place of the coordinate-array blocks
+  // another point type goes through: the same bits.
+  const auto c = io::read_kitti_bin<PointXYZIT>(dir / "finite.bin", opt);
+  REQUIRE(c.size() == in.size());
+  std::size_t differ_type = 0;
+  for (std::size_t i = 0; i < a.size(); ++i)
+    differ_type += std::memcmp(&a[i], &c[i], 3 * sizeof(float)) != 0 || c[i].intensity != in[i].intensity;
+  CHECK(differ_type == 0);
   CHECK(a[97].z == in[97].z);
   CHECK(a[97].x == 0.0f);
 }

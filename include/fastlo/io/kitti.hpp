@@ -20,14 +20,19 @@
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <memory>
 #include <string>
 #include <string_view>
+#include <type_traits>
 #include <vector>
 
 #if defined(__AVX2__) && defined(__FMA__) && !defined(FASTLO_NO_SIMD)
 #include <immintrin.h>
 #define FASTLO_KITTI_VC_AVX2 1
+#if defined(__AVX512F__)
+#define FASTLO_KITTI_VC_AVX512 1
+#endif
 #endif
 
 namespace fastlo::io {
@@ -64,7 +69,7 @@ struct VerticalCorrection {
   /// Rodrigues' formula about k = (p x e_z)/|p x e_z| reduces to this: the horizontal distance h
   /// and z rotate in their plane. Points on the z axis have no such axis and stay put. With FMA
   /// the products are fused explicitly (so the result does not depend on how the compiler
-  /// contracts them), as apply_n fuses them four points at a time: both give the same bits.
+  /// contracts them), as apply8 fuses them eight points at a time: both give the same bits.
   void apply(float& x, float& y, float& z) const {
     const double dx = x, dy = y, dz = z;
 #ifdef __FMA__
@@ -82,34 +87,102 @@ struct VerticalCorrection {
     y = static_cast<float>(dy * k);
   }
 
-  /// apply() to points i < n given as coordinate arrays: with AVX2 and FMA four at a time,
-  /// the axis case selected instead of branched on (the scalar loop does not vectorise: its
-  /// square root and division are ~0.5 ms of reading a 124k-point scan).
+#ifdef FASTLO_KITTI_VC_AVX2
+  /// apply() to eight points given as float vectors, in place: the same operations in double
+  /// (eight lanes with AVX-512, else two halves of four), the axis case selected instead of
+  /// branched on.
+  void apply8(__m256& x, __m256& y, __m256& z) const {
+#ifdef FASTLO_KITTI_VC_AVX512
+    // The all-lanes masked forms: GCC 12 warns of the unmasked ones' undefined source operand.
+    constexpr __mmask8 kAll = 0xff;
+    const __m512d vcos = _mm512_set1_pd(c), vsin = _mm512_set1_pd(s);
+    const __m512d dx = _mm512_maskz_cvtps_pd(kAll, x), dy = _mm512_maskz_cvtps_pd(kAll, y),
+                  dz = _mm512_maskz_cvtps_pd(kAll, z);
+    const __m512d h = _mm512_maskz_sqrt_pd(kAll, _mm512_fmadd_pd(dx, dx, _mm512_mul_pd(dy, dy)));
+    const __mmask8 off_axis = _mm512_cmp_pd_mask(h, _mm512_setzero_pd(), _CMP_GT_OQ);
+    const __m512d k = _mm512_div_pd(_mm512_fmsub_pd(h, vcos, _mm512_mul_pd(dz, vsin)), h);
+    // On the axis (h = 0: k is 0 / 0) the input is kept; it converts back exactly.
+    x = _mm512_maskz_cvtpd_ps(kAll, _mm512_mask_blend_pd(off_axis, dx, _mm512_mul_pd(dx, k)));
+    y = _mm512_maskz_cvtpd_ps(kAll, _mm512_mask_blend_pd(off_axis, dy, _mm512_mul_pd(dy, k)));
+    const __m512d nz = _mm512_fmadd_pd(dz, vcos, _mm512_mul_pd(h, vsin));
+    z = _mm512_maskz_cvtpd_ps(kAll, _mm512_mask_blend_pd(off_axis, dz, nz));
+#else
+    __m128 xs[2] = {_mm256_castps256_ps128(x), _mm256_extractf128_ps(x, 1)};
+    __m128 ys[2] = {_mm256_castps256_ps128(y), _mm256_extractf128_ps(y, 1)};
+    __m128 zs[2] = {_mm256_castps256_ps128(z), _mm256_extractf128_ps(z, 1)};
+    for (int half = 0; half < 2; ++half) apply4(xs[half], ys[half], zs[half]);
+    x = _mm256_set_m128(xs[1], xs[0]);
+    y = _mm256_set_m128(ys[1], ys[0]);
+    z = _mm256_set_m128(zs[1], zs[0]);
+#endif
+  }
+
+  /// apply() to four points given as float vectors, in place.
+  void apply4(__m128& x, __m128& y, __m128& z) const {
+    const __m256d vcos = _mm256_set1_pd(c), vsin = _mm256_set1_pd(s);
+    const __m256d dx = _mm256_cvtps_pd(x), dy = _mm256_cvtps_pd(y), dz = _mm256_cvtps_pd(z);
+    const __m256d h = _mm256_sqrt_pd(_mm256_fmadd_pd(dx, dx, _mm256_mul_pd(dy, dy)));
+    const __m256d off_axis = _mm256_cmp_pd(h, _mm256_setzero_pd(), _CMP_GT_OQ);
+    const __m256d k = _mm256_div_pd(_mm256_fmsub_pd(h, vcos, _mm256_mul_pd(dz, vsin)), h);
+    x = _mm256_cvtpd_ps(_mm256_blendv_pd(dx, _mm256_mul_pd(dx, k), off_axis));
+    y = _mm256_cvtpd_ps(_mm256_blendv_pd(dy, _mm256_mul_pd(dy, k), off_axis));
+    z = _mm256_cvtpd_ps(
+        _mm256_blendv_pd(dz, _mm256_fmadd_pd(dz, vcos, _mm256_mul_pd(h, vsin)), off_axis));
+  }
+#endif
+
+  /// apply() to points i < n given as coordinate arrays: with AVX2 and FMA eight at a time
+  /// (the scalar loop does not vectorise: its square root and division are ~0.5 ms of reading
+  /// a 124k-point scan).
   void apply_n(float* x, float* y, float* z, std::size_t n) const {
     std::size_t i = 0;
 #ifdef FASTLO_KITTI_VC_AVX2
-    const __m256d vcos = _mm256_set1_pd(c), vsin = _mm256_set1_pd(s);
-    const __m256d zero = _mm256_setzero_pd();
-    for (; i + 4 <= n; i += 4) {
-      const __m256d dx = _mm256_cvtps_pd(_mm_loadu_ps(x + i));
-      const __m256d dy = _mm256_cvtps_pd(_mm_loadu_ps(y + i));
-      const __m256d dz = _mm256_cvtps_pd(_mm_loadu_ps(z + i));
-      const __m256d h = _mm256_sqrt_pd(_mm256_fmadd_pd(dx, dx, _mm256_mul_pd(dy, dy)));
-      const __m256d off_axis = _mm256_cmp_pd(h, zero, _CMP_GT_OQ);
-      const __m256d k = _mm256_div_pd(_mm256_fmsub_pd(h, vcos, _mm256_mul_pd(dz, vsin)), h);
-      // On the axis (h = 0: k is 0 / 0) the input is kept; it converts back exactly.
-      const __m256d nx = _mm256_blendv_pd(dx, _mm256_mul_pd(dx, k), off_axis);
-      const __m256d ny = _mm256_blendv_pd(dy, _mm256_mul_pd(dy, k), off_axis);
-      const __m256d nz = _mm256_blendv_pd(dz, _mm256_fmadd_pd(dz, vcos, _mm256_mul_pd(h, vsin)),
-                                          off_axis);
-      _mm_storeu_ps(x + i, _mm256_cvtpd_ps(nx));
-      _mm_storeu_ps(y + i, _mm256_cvtpd_ps(ny));
-      _mm_storeu_ps(z + i, _mm256_cvtpd_ps(nz));
+    for (; i + 8 <= n; i += 8) {
+      __m256 vx = _mm256_loadu_ps(x + i), vy = _mm256_loadu_ps(y + i), vz = _mm256_loadu_ps(z + i);
+      apply8(vx, vy, vz);
+      _mm256_storeu_ps(x + i, vx);
+      _mm256_storeu_ps(y + i, vy);
+      _mm256_storeu_ps(z + i, vz);
     }
 #endif
     for (; i < n; ++i) apply(x[i], y[i], z[i]);
   }
 };
+
+#ifdef FASTLO_KITTI_VC_AVX2
+/// Eight (x, y, z, i) float records at src: transposed to coordinate vectors, corrected
+/// (VerticalCorrection::apply8), transposed back and stored at dst (any alignment; dst may be
+/// src). False when a corrected coordinate left float range.
+inline bool correct_records8(const float* src, float* dst, const VerticalCorrection& vc) {
+  // Each register holds two records; the in-lane 4 x 4 transpose gives coordinate vectors with
+  // the points in the order 0 2 4 6 1 3 5 7, and the same transpose undoes it.
+  auto transpose = [](__m256& a, __m256& b, __m256& c, __m256& d) {
+    const __m256 t0 = _mm256_unpacklo_ps(a, b), t1 = _mm256_unpackhi_ps(a, b);
+    const __m256 t2 = _mm256_unpacklo_ps(c, d), t3 = _mm256_unpackhi_ps(c, d);
+    a = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(1, 0, 1, 0));
+    b = _mm256_shuffle_ps(t0, t2, _MM_SHUFFLE(3, 2, 3, 2));
+    c = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(1, 0, 1, 0));
+    d = _mm256_shuffle_ps(t1, t3, _MM_SHUFFLE(3, 2, 3, 2));
+  };
+  __m256 r0 = _mm256_loadu_ps(src), r1 = _mm256_loadu_ps(src + 8);
+  __m256 r2 = _mm256_loadu_ps(src + 16), r3 = _mm256_loadu_ps(src + 24);
+  transpose(r0, r1, r2, r3);  // x, y, z, intensity
+  vc.apply8(r0, r1, r2);
+  const __m256 abs_mask = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fffffff));
+  const __m256 inf = _mm256_set1_ps(std::numeric_limits<float>::infinity());
+  auto finite = [&](__m256 v) {
+    return _mm256_cmp_ps(_mm256_and_ps(v, abs_mask), inf, _CMP_LT_OQ);
+  };
+  const __m256 all = _mm256_and_ps(finite(r0), _mm256_and_ps(finite(r1), finite(r2)));
+  const int ok = _mm256_movemask_ps(all);
+  transpose(r0, r1, r2, r3);
+  _mm256_storeu_ps(dst, r0);
+  _mm256_storeu_ps(dst + 8, r1);
+  _mm256_storeu_ps(dst + 16, r2);
+  _mm256_storeu_ps(dst + 24, r3);
+  return ok == 0xff;
+}
+#endif
 
 /// Converts n packed records at bytes (any alignment) and appends the kept ones to out.
 template <class P>
@@ -150,12 +223,36 @@ void append_kitti_records(const char* bytes, std::size_t n, std::vector<P>& out,
     out.resize(base + n);
     P* dst = out.data() + base;
     if (!vc.active) {
+      if constexpr (std::is_same_v<P, PointXYZI>) {  // the records' own layout
+        static_assert(sizeof(PointXYZI) == kKittiRecord && std::is_standard_layout_v<PointXYZI>);
+        std::memcpy(static_cast<void*>(dst), bytes, n * kKittiRecord);
+        return;
+      }
       for (std::size_t k = 0; k < n; ++k) {
         load(k, v);
         dst[k] = make(v);
       }
       return;
     }
+#ifdef FASTLO_KITTI_VC_AVX2
+    if constexpr (std::is_same_v<P, PointXYZI>) {
+      // The records are PointXYZI's layout: corrected eight at a time straight into out.
+      static_assert(sizeof(PointXYZI) == kKittiRecord && std::is_standard_layout_v<PointXYZI>);
+      const float* src = reinterpret_cast<const float*>(bytes);  // read by unaligned loads only
+      float* f = &dst->x;
+      bool in_range = true;
+      std::size_t k = 0;
+      for (; k + 8 <= n; k += 8) in_range &= correct_records8(src + 4 * k, f + 4 * k, vc);
+      std::memcpy(static_cast<void*>(dst + k), bytes + k * kKittiRecord, (n - k) * kKittiRecord);
+      for (; k < n; ++k) {
+        vc.apply(dst[k].x, dst[k].y, dst[k].z);
+        in_range &= std::isfinite(dst[k].x) && std::isfinite(dst[k].y) && std::isfinite(dst[k].z);
+      }
+      if (in_range) return;
+      out.resize(base);  // a rotated point left float range (only near FLT_MAX): redo, dropping it
+    } else
+#endif
+    {
     // The correction in blocks of coordinate arrays (VerticalCorrection::apply_n).
     constexpr std::size_t kBlock = 256;
     float xs[kBlock], ys[kBlock], zs[kBlock], is[kBlock];
@@ -178,6 +275,7 @@ void append_kitti_records(const char* bytes, std::size_t n, std::vector<P>& out,
     }
     if (!left_range) return;
     out.resize(base);  // a rotated point left float range (only near FLT_MAX): redo, dropping it
+    }
   }
   out.reserve(out.size() + n);
   for (std::size_t k = 0; k < n; ++k) {
