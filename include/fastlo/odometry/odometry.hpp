@@ -418,7 +418,7 @@ class Odometry {
     times_.clear();
     moments_.clear();
     constexpr bool with_moments = kMapTakesMoments;
-    const float moment_cap = static_cast<float>(pc.max_points_per_voxel);
+    const std::int64_t moment_cap = pc.max_points_per_voxel;
     // Sized for a KITTI scan's voxels (a quarter of the points), but capped: the table grows at
     // load 1/2 anyway, and a 5-million-point scan of an ordinary scene (31k voxels) would
     // otherwise allocate 64 MB of slots for it.
@@ -486,7 +486,10 @@ class Odometry {
         if constexpr (with_moments) {
           const Run& run = runs_[r];
           detail::MomentSum m(moments_[run.slot]);
-          for (std::size_t i = run.begin; keys_[i] == run.key && m.count() < moment_cap; ++i)
+          // The points the voxel still takes, counted in an integer: tested against the float
+          // count, the loop's exit would wait on the sum of the point before.
+          std::int64_t room = moment_cap - static_cast<std::int64_t>(m.count());
+          for (std::size_t i = run.begin; room > 0 && keys_[i] == run.key; ++i, --room)
             m.add(point::x(pts[i]), point::y(pts[i]), point::z(pts[i]));
           m.store(moments_[run.slot]);
         }
