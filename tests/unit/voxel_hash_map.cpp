@@ -113,7 +113,7 @@ TEST_CASE("VoxelHashMap: the empty marker is never a key, clear and reserve", "[
   for (int i = 0; i < 100; ++i) CHECK(m.find(fastlo::pack_key_unchecked(i, i, i)) != nullptr);
 }
 
-TEST_CASE("BrickIndex: insert, find, erase (and Finder) agree with std::unordered_map",
+TEST_CASE("BrickIndex: insert, find, erase (and find_box) agree with std::unordered_map",
           "[detail]") {
   using fastlo::detail::BrickIndex;
   std::mt19937_64 rng(777);
@@ -125,16 +125,19 @@ TEST_CASE("BrickIndex: insert, find, erase (and Finder) agree with std::unordere
   std::unordered_map<std::uint64_t, std::uint32_t> ref;
   auto check_all = [&] {
     REQUIRE(b.size() == ref.size());
-    // A Finder over the whole grid, z fastest: it stays in a brick for up to four lookups,
-    // then moves on (to a brick present or absent).
-    BrickIndex::Finder finder(b);
     for (int x = -6; x <= 5; ++x)
       for (int y = -6; y <= 5; ++y)
         for (int z = -6; z <= 5; ++z) {
           const auto it = ref.find(fastlo::pack_key_unchecked(x, y, z));
           const std::uint32_t want = it == ref.end() ? BrickIndex::kNone : it->second;
           REQUIRE(b.find(x, y, z) == want);
-          REQUIRE(finder.find(x, y, z) == want);
+          // find_box: the 3 x 3 x 3 box, dz fastest, within one brick or across two an axis.
+          std::array<std::uint32_t, 27> box;
+          b.find_box(x, y, z, box);
+          int k = 0;
+          for (int dx = -1; dx <= 1; ++dx)
+            for (int dy = -1; dy <= 1; ++dy)
+              for (int dz = -1; dz <= 1; ++dz, ++k) REQUIRE(box[k] == b.find(x + dx, y + dy, z + dz));
           // find_faces: the cell and its six face neighbours, across brick faces too.
           std::array<std::uint32_t, 7> faces;
           b.find_faces(x, y, z, faces);

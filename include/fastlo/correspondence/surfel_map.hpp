@@ -609,21 +609,15 @@ class SurfelMap {
   void neighbourhood(std::uint32_t si, Neighbourhood& out) const {
     const VoxelKey c = unpack_key(stats_[si].key);
     // The 26 neighbours lie in at most 8 bricks, mostly in the cell's own: one hash lookup a
-    // brick (detail::BrickIndex::Finder), not one a neighbour.
-    fastlo::detail::BrickIndex::Finder cells(cell_index_);
-    int k = 0;
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy)
-        for (int dz = -1; dz <= 1; ++dz, ++k) {
-          const std::uint32_t ni = (dx || dy || dz) ? cells.find(c.x + dx, c.y + dy, c.z + dz) : si;
-          out[k] = ni;
-          if (ni != kNoCell && ni != si) {
-            // A CellStats spans two cache lines.
-            const char* p = reinterpret_cast<const char*>(stats_.data() + ni);
-            fastlo::detail::prefetch(p);
-            fastlo::detail::prefetch(p + sizeof(CellStats) - 1);
-          }
-        }
+    // brick (detail::BrickIndex::find_box), not one a neighbour.
+    cell_index_.find_box(c.x, c.y, c.z, out);  // out[13], the centre, is si
+    for (const std::uint32_t ni : out) {
+      if (ni == kNoCell || ni == si) continue;
+      // A CellStats spans two cache lines.
+      const char* p = reinterpret_cast<const char*>(stats_.data() + ni);
+      fastlo::detail::prefetch(p);
+      fastlo::detail::prefetch(p + sizeof(CellStats) - 1);
+    }
   }
 
   /// The cell's surfel from its own moments. True when it is left to the neighbourhood

@@ -78,27 +78,29 @@ class BrickIndex {
     }
   }
 
-  /// find() for a run of nearby lookups (a cell's neighbours): it remembers the brick it last
-  /// looked up, so that a lookup in the same brick skips the hash table. Valid while the index
-  /// is not changed.
-  class Finder {
-   public:
-    explicit Finder(const BrickIndex& index) : index_(&index) {}
-    std::uint32_t find(std::int32_t x, std::int32_t y, std::int32_t z) {
-      const std::uint64_t key = brick_key(x, y, z);
-      if (key != key_) {
-        key_ = key;
-        const std::uint32_t* b = index_->table_.find(key);
-        brick_ = b ? &index_->bricks_[*b] : nullptr;
-      }
-      return brick_ ? brick_->value[slot(x, y, z)] : kNone;
-    }
-
-   private:
-    const BrickIndex* index_;
-    std::uint64_t key_ = kNoVoxelKey;  // no brick key: packed keys leave the top bit clear
-    const Brick* brick_ = nullptr;
-  };
+  /// The values of the 3 x 3 x 3 cells centred on (x, y, z), dz fastest, then dy, then dx (each
+  /// what find() returns). The box spans at most two bricks an axis: each brick it touches is
+  /// looked up once (one lookup for a cell inside its brick, at most eight), where a walk of the
+  /// box in that order remembering the last brick crosses a brick face up to 18 times.
+  void find_box(std::int32_t x, std::int32_t y, std::int32_t z,
+                std::array<std::uint32_t, 27>& out) const {
+    const std::int32_t b0[3] = {(x - 1) >> 2, (y - 1) >> 2, (z - 1) >> 2};
+    const int two[3] = {((x + 1) >> 2) != b0[0], ((y + 1) >> 2) != b0[1], ((z + 1) >> 2) != b0[2]};
+    const Brick* bricks[2][2][2] = {};
+    for (int i = 0; i <= two[0]; ++i)
+      for (int j = 0; j <= two[1]; ++j)
+        for (int k = 0; k <= two[2]; ++k) {
+          const std::uint32_t* b = table_.find(pack_key_unchecked(b0[0] + i, b0[1] + j, b0[2] + k));
+          bricks[i][j][k] = b ? &bricks_[*b] : nullptr;
+        }
+    int n = 0;
+    for (std::int32_t cx = x - 1; cx <= x + 1; ++cx)
+      for (std::int32_t cy = y - 1; cy <= y + 1; ++cy)
+        for (std::int32_t cz = z - 1; cz <= z + 1; ++cz, ++n) {
+          const Brick* b = bricks[(cx >> 2) - b0[0]][(cy >> 2) - b0[1]][(cz >> 2) - b0[2]];
+          out[n] = b ? b->value[slot(cx, cy, cz)] : kNone;
+        }
+  }
 
   /// {the value slot of cell (x, y, z), inserted}. When inserted the slot holds kNone and the
   /// caller must store a value in it before the next call. The reference stays valid until the
