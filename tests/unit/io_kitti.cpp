@@ -235,6 +235,13 @@ TEST_CASE("KITTI: write/read round trip is exact", "[io][kitti]") {
   CHECK(io::read_kitti_bin(dir / "empty.bin", {}, &st).empty());
   CHECK(st.points_in_file == 0);
   CHECK(st.dropped_nonfinite == 0);
+  // From memory too (a pipe's bytes), with and without the correction: an empty buffer's null
+  // data is never passed on (found by fuzz_kitti_bin under UBSan).
+  io::ReadOptions vc;
+  vc.vertical_correction_deg = 0.205;
+  CHECK(io::parse_kitti_bin<PointXYZI>(std::string_view{}, "empty", {}).empty());
+  CHECK(io::parse_kitti_bin<PointXYZI>(std::string_view{}, "empty", vc).empty());
+  CHECK(io::parse_kitti_bin<PointXYZIT>(std::string_view{}, "empty", vc).empty());
 }
 
 TEST_CASE("KITTI: NaN and Inf points are dropped and counted", "[io][kitti]") {

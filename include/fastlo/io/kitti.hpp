@@ -188,6 +188,7 @@ inline bool correct_records8(const float* src, float* dst, const VerticalCorrect
 template <class P>
 void append_kitti_records(const char* bytes, std::size_t n, std::vector<P>& out,
                           const VerticalCorrection& vc, std::size_t& dropped) {
+  if (n == 0) return;  // bytes may be null
   const bool swap = !host_is_little_endian();
   auto load = [&](std::size_t k, float (&v)[4]) {
     if (!swap) {
