@@ -180,6 +180,60 @@ TEST_CASE("fit_plane_from_moments: planes, lines and single points", "[plane]") 
   }
 }
 
+TEST_CASE("PlaneFitBatch gives fit_plane_from_moments' results bit for bit", "[plane]") {
+  // The batch runs the fit's steps as loops over its fits; the steps are the single fit's own,
+  // their products fused explicitly, so the bits cannot depend on the context the compiler
+  // inlines them into. Planes, lines (Eigen's fallback), blobs, n < 3 and zero covariance.
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> g(0.0, 1.0);
+  struct In {
+    double n;
+    Vec3d sum;
+    Mat3d outer;
+  };
+  std::vector<In> in;
+  for (int i = 0; i < 600; ++i) {
+    const Mat3d r = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized().matrix();
+    const Vec3d scale = i % 5 == 0   ? Vec3d(0.5, 0.0, 0.0)     // a line
+                        : i % 5 == 1 ? Vec3d(0.3, 0.3, 0.3)     // a blob
+                                     : Vec3d(0.5, 0.3, 0.02);  // a plane
+    In q{0.0, Vec3d::Zero(), Mat3d::Zero()};
+    const int count = i % 17 == 0 ? 2 : 3 + i % 40;
+    for (int k = 0; k < count; ++k) {
+      const Vec3d x = r * Vec3d(scale.x() * g(rng), scale.y() * g(rng), scale.z() * g(rng)) +
+                      Vec3d(1.5 * i, -0.5, 2.0);
+      q.n += 1.0;
+      q.sum += x;
+      q.outer += x * x.transpose();
+    }
+    in.push_back(q);
+  }
+  // Four copies of one point with exact binary coordinates: zero covariance.
+  const Vec3d p0(0.5, 0.25, -1.0);
+  in.push_back(In{4.0, 4.0 * p0, 4.0 * p0 * p0.transpose()});
+  fastlo::PlaneFitBatch batch;
+  std::vector<fastlo::PlaneFit> fits;
+  for (int round = 0; round < 2; ++round) {  // a reused batch starts empty
+    batch.clear();
+    for (const In& q : in) batch.add(q.n, q.sum, q.outer);
+    REQUIRE(batch.size() == in.size());
+    batch.solve(fits);
+    REQUIRE(fits.size() == in.size());
+    std::size_t differ = 0, valid = 0;
+    for (std::size_t i = 0; i < in.size(); ++i) {
+      const fastlo::PlaneFit f = fastlo::fit_plane_from_moments(in[i].n, in[i].sum, in[i].outer);
+      differ += std::memcmp(f.normal.data(), fits[i].normal.data(), sizeof(Vec3d)) != 0 ||
+                std::memcmp(f.eigenvalues.data(), fits[i].eigenvalues.data(), sizeof(Vec3d)) != 0 ||
+                std::memcmp(f.centroid.data(), fits[i].centroid.data(), sizeof(Vec3d)) != 0 ||
+                f.valid != fits[i].valid;
+      valid += f.valid;
+    }
+    CHECK(differ == 0);
+    CHECK(valid > 400);
+    CHECK(valid < in.size());  // the n < 3 and zero-covariance ones
+  }
+}
+
 TEST_CASE("MomentSum sums a run of points as VoxelMoments::add does", "[plane]") {
   std::mt19937_64 rng(11);
   auto add_all = [](fastlo::VoxelMoments m, const std::vector<Eigen::Vector3f>& pts,

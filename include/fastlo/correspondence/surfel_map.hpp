@@ -163,6 +163,13 @@ class SurfelMap {
     cell_index_.reserve(voxels / 4 + 1);
     fastlo::detail::reserve_touched(stats_, voxels / 4 + 1, CellStats{});
     fastlo::detail::reserve_touched(surfels_, voxels / 4 + 1, Surfel{});
+    // A keyframe's refits: at most one a cell it touches (real6's first frame: ~4k).
+    const std::size_t refits = voxels / 16 + 1;
+    fit_batch_.reserve(refits);
+    fastlo::detail::reserve_touched(fits_, refits, PlaneFit{});
+    fastlo::detail::reserve_touched(fit_cells_, refits, std::uint32_t{0});
+    fastlo::detail::reserve_touched(dirty_, refits, std::uint32_t{0});
+    fastlo::detail::reserve_touched(fallback_, refits, std::uint32_t{0});
   }
 
   /// Add a keyframe's points (world frame), refit the touched surfels, prune far tiles.
@@ -578,27 +585,47 @@ class SurfelMap {
   /// Refit every dirty cell. Two passes: each cell's own fit (its statistics and surfel
   /// prefetched kAhead cells early), then the cells that need the neighbourhood fallback, whose
   /// neighbours are looked up and their statistics prefetched two cells early: those are cache
-  /// misses in a large map. A refit reads statistics and writes only its own surfel, so the
-  /// order changes nothing.
+  /// misses in a large map. Each pass gathers its fits first and solves them as one
+  /// PlaneFitBatch (the fits' trigonometry overlaps), then decides cell by cell. A refit reads
+  /// statistics and writes only its own surfel, so the order changes nothing.
   void refit_dirty() {
     constexpr std::size_t kAhead = 8;
     const std::size_t nd = dirty_.size();
     fallback_.clear();
+    fit_batch_.clear();
+    fit_cells_.clear();
     for (std::size_t i = 0; i < nd; ++i) {
       if (i + kAhead < nd) {
         const std::uint32_t ahead = dirty_[i + kAhead];
         fastlo::detail::prefetch(stats_.data() + ahead);
         fastlo::detail::prefetch(surfels_.data() + ahead);
       }
-      if (refit_own(dirty_[i])) fallback_.push_back(dirty_[i]);
+      const std::uint32_t si = dirty_[i];
+      CellStats& st = stats_[si];
+      st.dirty = false;
+      if (!st.live) continue;
+      Surfel& sf = surfels_[si];
+      sf.planar = false;
+      sf.weak = false;
+      if (st.n < 3.0) continue;
+      fit_batch_.add(st.n, st.sum, st.outer());
+      fit_cells_.push_back(si);
     }
+    fit_batch_.solve(fits_);
+    for (std::size_t k = 0; k < fit_cells_.size(); ++k)
+      if (refit_own(fit_cells_[k], fits_[k])) fallback_.push_back(fit_cells_[k]);
     const std::size_t nf = fallback_.size();
     Neighbourhood nbh[3];
+    fit_batch_.clear();
+    fit_cells_.clear();
     for (std::size_t j = 0; j < 2 && j < nf; ++j) neighbourhood(fallback_[j], nbh[j]);
     for (std::size_t j = 0; j < nf; ++j) {
       if (j + 2 < nf) neighbourhood(fallback_[j + 2], nbh[(j + 2) % 3]);
-      refit_neighbourhood(fallback_[j], nbh[j % 3]);
+      if (gather_neighbourhood(nbh[j % 3])) fit_cells_.push_back(fallback_[j]);
     }
+    fit_batch_.solve(fits_);
+    for (std::size_t k = 0; k < fit_cells_.size(); ++k)
+      refit_from_neighbourhood(fit_cells_[k], fits_[k]);
   }
 
   /// The indices of a cell's 3 x 3 x 3 neighbourhood (itself at the centre; kNoCell where
@@ -620,17 +647,11 @@ class SurfelMap {
     }
   }
 
-  /// The cell's surfel from its own moments. True when it is left to the neighbourhood
-  /// fallback (refit_neighbourhood) to decide.
-  bool refit_own(std::uint32_t si) {
-    CellStats& st = stats_[si];
-    st.dirty = false;
-    if (!st.live) return false;
+  /// The surfel of live cell si (n >= 3, surfel reset by refit_dirty) from f, the fit of its
+  /// own moments. True when it is left to the neighbourhood fallback to decide.
+  bool refit_own(std::uint32_t si, const PlaneFit& f) {
+    const CellStats& st = stats_[si];
     Surfel& s = surfels_[si];
-    s.planar = false;
-    s.weak = false;
-    if (st.n < 3.0) return false;
-    const PlaneFit f = fit_plane_from_moments(st.n, st.sum, st.outer());
     const bool enough =
         st.n >= cfg_.min_points && st.voxels >= static_cast<std::uint32_t>(cfg_.min_voxels);
     // A weak plane unless the tests below (or the neighbourhood) give a planar surfel.
@@ -651,8 +672,9 @@ class SurfelMap {
     return true;
   }
 
-  void refit_neighbourhood(std::uint32_t si, const Neighbourhood& nbh) {
-    const CellStats& st = stats_[si];
+  /// Queues the fit of a cell's neighbourhood moments in fit_batch_; false when the
+  /// neighbourhood holds too few points or voxels to be fitted.
+  bool gather_neighbourhood(const Neighbourhood& nbh) {
     // The neighbourhood's moments about this cell's corner: a neighbour's, shifted by its
     // offset D, add xx + sum D^T + D sum^T + n D D^T (upper triangle only: it is symmetric).
     double n = 0.0;
@@ -672,11 +694,18 @@ class SurfelMap {
           voxels += nb->voxels;
         }
     if (n < 2.0 * cfg_.min_points || voxels < 2u * static_cast<std::uint32_t>(cfg_.min_voxels))
-      return;
+      return false;
     Mat3d outer;
     outer << xx[0], xx[1], xx[2], xx[1], xx[3], xx[4], xx[2], xx[4], xx[5];
-    const PlaneFit g = fit_plane_from_moments(n, sum, outer);
+    fit_batch_.add(n, sum, outer);
+    return true;
+  }
+
+  /// Cell si's surfel from g, the fit of its neighbourhood's moments, when g is planar and
+  /// passes through the cell's own points.
+  void refit_from_neighbourhood(std::uint32_t si, const PlaneFit& g) {
     if (!passes(g)) return;
+    const CellStats& st = stats_[si];
     // This cell's own points must lie on the neighbourhood's plane.
     const Vec3d own_mean = st.sum / st.n;
     const double spread = g.normal.dot(st.outer() * g.normal) / st.n -
@@ -732,6 +761,9 @@ class SurfelMap {
   fastlo::detail::MapRevision revision_;
   std::vector<std::uint32_t> dirty_;
   std::vector<std::uint32_t> fallback_;  // refit_dirty scratch
+  PlaneFitBatch fit_batch_;               // refit_dirty scratch: the fits of one pass
+  std::vector<std::uint32_t> fit_cells_;  // the cell of each fit in fit_batch_
+  std::vector<PlaneFit> fits_;
   std::vector<std::uint64_t> block_keys_;    // insert_moments scratch
   std::vector<std::uint64_t> block_hashes_;  // mix64 of block_keys_
   tsl::robin_map<std::uint64_t, std::vector<std::uint64_t>, PackedKeyHash> tiles_;
