@@ -168,7 +168,8 @@ TEST_CASE("KITTI vertical correction: the block path and the point path give the
           "[io][kitti]") {
   // An all-finite scan is corrected eight points at a time with AVX2 (VerticalCorrection::
   // apply8: on PointXYZI records directly, for other point types on coordinate arrays); one
-  // with a non-finite record goes through the compacting loop, a point at a time (apply). The points they share must come out identical, whatever the build's SIMD.
+  // with a non-finite record goes through the compacting loop, a point at a time (apply). The
+  // points they share must come out identical, whatever the build's SIMD.
   const auto dir = fastlo_test::tmp_dir("io_kitti_vc_paths");
   std::mt19937 rng(17);
   std::uniform_real_distribution<float> u(-80.f, 80.f);
@@ -202,7 +203,8 @@ TEST_CASE("KITTI vertical correction: the block path and the point path give the
   REQUIRE(c.size() == in.size());
   std::size_t differ_type = 0;
   for (std::size_t i = 0; i < a.size(); ++i)
-    differ_type += std::memcmp(&a[i], &c[i], 3 * sizeof(float)) != 0 || c[i].intensity != in[i].intensity;
+    differ_type += std::memcmp(&a[i], &c[i], 3 * sizeof(float)) != 0 ||
+                   c[i].intensity != in[i].intensity;
   CHECK(differ_type == 0);
   CHECK(a[97].z == in[97].z);
   CHECK(a[97].x == 0.0f);

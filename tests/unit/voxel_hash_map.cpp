@@ -137,7 +137,8 @@ TEST_CASE("BrickIndex: insert, find, erase (and find_box) agree with std::unorde
           int k = 0;
           for (int dx = -1; dx <= 1; ++dx)
             for (int dy = -1; dy <= 1; ++dy)
-              for (int dz = -1; dz <= 1; ++dz, ++k) REQUIRE(box[k] == b.find(x + dx, y + dy, z + dz));
+              for (int dz = -1; dz <= 1; ++dz, ++k)
+                REQUIRE(box[k] == b.find(x + dx, y + dy, z + dz));
           // find_faces: the cell and its six face neighbours, across brick faces too.
           std::array<std::uint32_t, 7> faces;
           b.find_faces(x, y, z, faces);

@@ -254,28 +254,28 @@ void append_kitti_records(const char* bytes, std::size_t n, std::vector<P>& out,
     } else
 #endif
     {
-    // The correction in blocks of coordinate arrays (VerticalCorrection::apply_n).
-    constexpr std::size_t kBlock = 256;
-    float xs[kBlock], ys[kBlock], zs[kBlock], is[kBlock];
-    bool left_range = false;
-    for (std::size_t k0 = 0; k0 < n; k0 += kBlock) {
-      const std::size_t m = std::min(kBlock, n - k0);
-      for (std::size_t j = 0; j < m; ++j) {
-        load(k0 + j, v);
-        xs[j] = v[0];
-        ys[j] = v[1];
-        zs[j] = v[2];
-        is[j] = v[3];
+      // The correction in blocks of coordinate arrays (VerticalCorrection::apply_n).
+      constexpr std::size_t kBlock = 256;
+      float xs[kBlock], ys[kBlock], zs[kBlock], is[kBlock];
+      bool left_range = false;
+      for (std::size_t k0 = 0; k0 < n; k0 += kBlock) {
+        const std::size_t m = std::min(kBlock, n - k0);
+        for (std::size_t j = 0; j < m; ++j) {
+          load(k0 + j, v);
+          xs[j] = v[0];
+          ys[j] = v[1];
+          zs[j] = v[2];
+          is[j] = v[3];
+        }
+        vc.apply_n(xs, ys, zs, m);
+        for (std::size_t j = 0; j < m; ++j) {
+          const float w[4] = {xs[j], ys[j], zs[j], is[j]};
+          left_range |= !finite(w);
+          dst[k0 + j] = make(w);
+        }
       }
-      vc.apply_n(xs, ys, zs, m);
-      for (std::size_t j = 0; j < m; ++j) {
-        const float w[4] = {xs[j], ys[j], zs[j], is[j]};
-        left_range |= !finite(w);
-        dst[k0 + j] = make(w);
-      }
-    }
-    if (!left_range) return;
-    out.resize(base);  // a rotated point left float range (only near FLT_MAX): redo, dropping it
+      if (!left_range) return;
+      out.resize(base);  // a rotated point left float range (only near FLT_MAX): redo, dropping it
     }
   }
   out.reserve(out.size() + n);
