@@ -242,8 +242,8 @@ inline PlaneFit fit_plane_from_moments(double n, const Vec3d& sum, const Mat3d& 
 
 /// Many fit_plane_from_moments at once, with the same results bit for bit: each step of the
 /// fit runs as a loop over the batch, so that the fits' trigonometry (most of a fit's time
-/// taken one at a time) overlaps: ~60 -> ~31 ns a fit on this project's machine. Reuse one
-/// batch: its buffers are kept.
+/// taken one at a time) overlaps: ~70 -> ~40 ns a fit on this project's machine (4,096 patches,
+/// docs/benchmarks.md). Reuse one batch: its buffers are kept.
 class PlaneFitBatch {
  public:
   void clear() { items_.clear(); }
