@@ -163,7 +163,7 @@ class SurfelMap {
     cell_index_.reserve(voxels / 4 + 1);
     fastlo::detail::reserve_touched(stats_, voxels / 4 + 1, CellStats{});
     fastlo::detail::reserve_touched(surfels_, voxels / 4 + 1, Surfel{});
-    // A keyframe's refits: at most one a cell it touches (real6's first frame: ~4k).
+    // A keyframe's refits: at most one a cell it touches (real6's first frame: 2,448).
     const std::size_t refits = voxels / 16 + 1;
     fit_batch_.reserve(refits);
     fastlo::detail::reserve_touched(fits_, refits, PlaneFit{});

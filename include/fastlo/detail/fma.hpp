@@ -10,10 +10,8 @@
 namespace fastlo::detail {
 
 #if defined(__FMA__) || defined(__aarch64__) || defined(__ARM_FEATURE_FMA)
-inline constexpr bool kHardwareFma = true;
 inline double fmadd(double a, double b, double c) { return std::fma(a, b, c); }
 #else
-inline constexpr bool kHardwareFma = false;
 inline double fmadd(double a, double b, double c) { return a * b + c; }
 #endif
 

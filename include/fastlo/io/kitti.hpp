@@ -6,6 +6,7 @@
 /// per point, no header. The reader fills x y z and intensity (= reflectance) of P; KITTI stores
 /// no per-point time, so P's time stays 0. Points with a non-finite value are dropped and counted.
 #include <fastlo/core/types.hpp>
+#include <fastlo/detail/fma.hpp>
 #include <fastlo/io/error.hpp>
 #include <fastlo/io/fields.hpp>
 #include <fastlo/io/file.hpp>
@@ -72,17 +73,10 @@ struct VerticalCorrection {
   /// contracts them), as apply8 fuses them eight points at a time: both give the same bits.
   void apply(float& x, float& y, float& z) const {
     const double dx = x, dy = y, dz = z;
-#ifdef __FMA__
-    const double h = std::sqrt(std::fma(dx, dx, dy * dy));
+    const double h = std::sqrt(fastlo::detail::fmadd(dx, dx, dy * dy));
     if (!(h > 0.0)) return;
-    const double k = std::fma(h, c, -(dz * s)) / h;
-    z = static_cast<float>(std::fma(dz, c, h * s));
-#else
-    const double h = std::sqrt(dx * dx + dy * dy);
-    if (!(h > 0.0)) return;
-    const double k = (h * c - dz * s) / h;
-    z = static_cast<float>(dz * c + h * s);
-#endif
+    const double k = fastlo::detail::fmsub2(h, c, dz, s) / h;
+    z = static_cast<float>(fastlo::detail::fmadd(dz, c, h * s));
     x = static_cast<float>(dx * k);
     y = static_cast<float>(dy * k);
   }
