@@ -690,8 +690,9 @@ class KdTreePlaneMap {
   void append(const Cloud& pts, const Vec3d& origin) {
     const double r2 = cfg_.max_range * cfg_.max_range;
     // Every point's voxel key first (kEmpty: not inserted), so that the voxel set's slot of the
-    // point kAhead places on can be prefetched: each test is a cache miss in a large map.
-    constexpr std::size_t kAhead = 8;
+    // point kAhead places on can be prefetched: each test is a cache miss in a large map
+    // (real6 map update 2.06 -> 2.02 ms at 24 places, against 8).
+    constexpr std::size_t kAhead = 24;
     const std::size_t n = pts.size();
     keys_.resize(n);
     for (std::size_t i = 0; i < n; ++i) {

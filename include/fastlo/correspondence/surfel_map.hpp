@@ -188,8 +188,10 @@ class SurfelMap {
     dirty_.clear();
     // Each block probes its level-0 voxel, a cache miss in a large map: the voxel of the block
     // kAhead places on is prefetched, and the one kAhead / 2 on is looked up (read only) to
-    // prefetch its cell's statistics. Blocks are still added one by one, in order.
-    constexpr std::size_t kAhead = 8;
+    // prefetch its cell's statistics. Blocks are still added one by one, in order. A block
+    // takes ~25 ns, a miss on this VM several times that: 8 places ahead left the lookup
+    // waiting on its slot (real6 map update 0.665 -> 0.600 ms at 24; 32 gains nothing more).
+    constexpr std::size_t kAhead = 24;
     const std::size_t nb = blocks.size();
     block_keys_.resize(nb);
     block_hashes_.resize(nb);  // each key hashed once for its prefetch and two lookups

@@ -105,8 +105,10 @@ class VoxelDownsampler {
   std::size_t voxels() const { return table_.size(); }
 
  private:
-  // Points a block's keys are computed for at once, and how far ahead its probes prefetch.
-  static constexpr std::size_t kBlock = 4096, kAhead = 8;
+  // Points a block's keys are computed for at once, and how far ahead its probes prefetch
+  // (8 was too close for this VM's misses: the KD-tree odometry's real6 preprocessing
+  // 0.58 -> 0.54 ms at 24).
+  static constexpr std::size_t kBlock = 4096, kAhead = 24;
   // The table's size hint for an input of n points.
   static std::size_t table_size(std::size_t n) { return n / 2 + 16; }
 
