@@ -13,6 +13,7 @@
 /// Coordinates must lie in the packed-key range (core/voxel_key.hpp). Values are the caller's;
 /// kNone marks an absent cell and must not be stored.
 #include <fastlo/core/voxel_key.hpp>
+#include <fastlo/detail/reserve.hpp>
 #include <fastlo/detail/voxel_hash_map.hpp>
 
 #include <array>
@@ -34,10 +35,11 @@ class BrickIndex {
   bool empty() const { return size_ == 0; }
 
   /// Room for about n entries (bricks: n / 16, a sparse surface's typical fill) without growing
-  /// the hash table.
+  /// the hash table, the bricks' memory written once (detail/reserve.hpp): untouched, real6's
+  /// first keyframe page-faulted 20 times on new bricks (~0.2 ms on this project's VM).
   void reserve(std::size_t n) {
     table_.reserve(n / 16 + 1);
-    bricks_.reserve(n / 16 + 1);
+    detail::reserve_touched(bricks_, n / 16 + 1, Brick{});
   }
 
   /// Remove every entry, keeping the capacity.
