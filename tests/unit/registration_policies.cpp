@@ -257,6 +257,37 @@ TEMPLATE_TEST_CASE("kept match caches: a second registration answers as a fresh 
   CHECK(half.pose.matrix() == Icp().align(src, map, k, first.pose).pose.matrix());
 }
 
+TEMPLATE_TEST_CASE("the adaptive gate opens to gate_sigmas robust deviations above its floor",
+                   "[registration]", correspondence::SurfelMap, correspondence::KdTreePlaneMap) {
+  // Source noise 5 cm against a sharp map: the residuals' robust spread is ~5 cm, so the gate
+  // settles at ~3 x 5 cm = 15 cm, above its 10 cm floor. Against the matches a fixed 1 m gate
+  // takes (which include ~2 % of points matched to a wrong plane), it keeps ~97.7 %; a gate
+  // left at the floor (2 sigma) keeps ~94 %.
+  SceneOptions o;
+  o.noise = 0.002;
+  TestType map;
+  map.insert(make_scene(o), Vec3d::Zero());
+  o.seed = 80;
+  o.noise = 0.05;
+  const Cloud src = fastlo_test::to_sensor(make_scene(o), known_motion(), 40.0);
+  auto check = [&](auto kernel_tag) {
+    using K = decltype(kernel_tag);
+    RegistrationConfig rc;
+    K k1, k2;
+    const RegistrationResult adaptive = PointToPlaneIcp<>(rc).align(src, map, k1, SE3d::Identity());
+    rc.gate_sigmas = 0.0;  // the first iteration's gate (1 m) throughout
+    const RegistrationResult fixed = PointToPlaneIcp<>(rc).align(src, map, k2, SE3d::Identity());
+    REQUIRE(adaptive.ok());
+    REQUIRE(fixed.ok());
+    const double kept = static_cast<double>(adaptive.inliers) / static_cast<double>(fixed.inliers);
+    INFO("inliers " << adaptive.inliers << " of " << fixed.inliers);
+    CHECK(kept > 0.96);
+    CHECK(kept < 0.995);  // ... but the gate does close on the wrong planes' matches
+  };
+  check(kernel::Huber{});  // the gate's statistics counted in the matching pass
+  check(kernel::Pko{});    // collected for the kernel's update first
+}
+
 TEMPLATE_TEST_CASE("the covariance estimate predicts the spread of the registered poses",
                    "[registration][covariance]", correspondence::SurfelMap,
                    correspondence::KdTreePlaneMap) {

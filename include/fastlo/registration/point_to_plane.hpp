@@ -398,10 +398,8 @@ class PointToPlaneIcp {
       });
       // The residual distribution (kernel update, next gate) is that of the planar matches:
       // weak planes are thick by definition and would inflate both.
-      abs_.clear();
-      for (std::size_t i = 0; i < n; ++i)
-        if (!std::isnan(residual_[i]) && planar_[i]) abs_.push_back(std::abs(residual_[i]));
       if constexpr (!kFused) {
+        collect_planar_residuals(n);
         kernel::maybe_update(kernel, abs_.data(), abs_.size(), it);
         // Pass 2: weighted normal equations, per chunk.
         red_.for_each_chunk(nchunks, [&](std::size_t c) {
@@ -410,12 +408,7 @@ class PointToPlaneIcp {
         });
       }
       // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate.
-      double spread = 0.0;
-      if (!abs_.empty()) {
-        auto mid = abs_.begin() + static_cast<std::ptrdiff_t>(abs_.size() / 2);
-        std::nth_element(abs_.begin(), mid, abs_.end());
-        spread = 1.4826 * *mid;
-      }
+      const double spread = cfg_.gate_sigmas > 0.0 ? gate_spread(n, !kFused) : 0.0;
       ne = detail::NormalEquations{};
       for (std::size_t c = 0; c < nchunks; ++c) ne += partial_[c];
 
@@ -498,6 +491,43 @@ class PointToPlaneIcp {
   static std::size_t cache_bytes_for(std::size_t n) {
     using Cache = detail::MatchCacheOf<Map>;
     return n * sizeof(Cache) + alignof(Cache);
+  }
+
+  /// abs_ = |r| of the planar matches among residual_[0, n), in point order.
+  void collect_planar_residuals(std::size_t n) {
+    abs_.clear();
+    for (std::size_t i = 0; i < n; ++i)
+      if (!std::isnan(residual_[i]) && planar_[i]) abs_.push_back(std::abs(residual_[i]));
+  }
+
+  /// 1.4826 x the median |r| of the planar matches (abs_ already holds them when `collected`),
+  /// for the next gate, gate_sigmas x spread clamped to [min, max]_correspondence_distance;
+  /// 0 when there are none, or when the median is too small to lift the gate off its floor
+  /// (gate_sigmas x spread <= min_correspondence_distance): the gate is then the same
+  /// whatever the median is. Counting the residuals under that bound decides it exactly
+  /// (they are a prefix of the sorted residuals) at ~2 cycles a point, where the median's
+  /// selection took 4-8 us an iteration of ~700 matches, mostly mispredicted branches; after
+  /// the first iterations the gate is at its floor, and the selection runs only before.
+  double gate_spread(std::size_t n, bool collected) {
+    const double gate_floor = cfg_.min_correspondence_distance, sigmas = cfg_.gate_sigmas;
+    auto low = [&](double a) { return sigmas * (1.4826 * a) <= gate_floor; };
+    std::size_t total = 0, below = 0;
+    if (collected) {
+      total = abs_.size();
+      for (const double a : abs_) below += static_cast<std::size_t>(low(a));
+    } else {
+      for (std::size_t i = 0; i < n; ++i) {
+        const double r = residual_[i];
+        const bool use = !std::isnan(r) && planar_[i];
+        total += static_cast<std::size_t>(use);
+        below += static_cast<std::size_t>(use & low(std::abs(r)));
+      }
+    }
+    if (total == 0 || below > total / 2) return 0.0;  // no matches, or the median is low
+    if (!collected) collect_planar_residuals(n);
+    auto mid = abs_.begin() + static_cast<std::ptrdiff_t>(abs_.size() / 2);
+    std::nth_element(abs_.begin(), mid, abs_.end());
+    return 1.4826 * *mid;
   }
 
   /// Solve the (possibly damped) normal equations with degeneracy-aware remapping; fills the
