@@ -38,6 +38,18 @@ SE3d known_motion() {
   return T;
 }
 
+/// Fills map with the synthetic scene (noise map_noise) and returns another sampling of it
+/// (seed, noise src_noise), seen from the sensor at known_motion().
+template <class Map>
+Cloud map_and_scan(Map& map, double map_noise, std::uint64_t seed, double src_noise) {
+  SceneOptions o;
+  o.noise = map_noise;
+  map.insert(make_scene(o), Vec3d::Zero());
+  o.seed = seed;
+  o.noise = src_noise;
+  return fastlo_test::to_sensor(make_scene(o), known_motion(), 40.0);
+}
+
 template <class Map, class Kernel>
 RegistrationResult run(double noise, double outlier_ratio, std::uint64_t seed) {
   SceneOptions o;
@@ -214,12 +226,8 @@ TEMPLATE_TEST_CASE("kept match caches: a second registration answers as a fresh 
   // Odometry registers a frame several times against one map (retry scouts, deskew
   // refinements: the same points, moved a little). Caches::kKeepSameMap starts each from the
   // match caches the last left; the answers must be a fresh solver's, bit for bit.
-  SceneOptions o;
-  o.noise = 0.01;
   TestType map;
-  map.insert(make_scene(o), Vec3d::Zero());
-  o.seed = 78;
-  Cloud src = fastlo_test::to_sensor(make_scene(o), known_motion(), 40.0);
+  Cloud src = map_and_scan(map, 0.01, 78, 0.01);
   using Icp = PointToPlaneIcp<>;
   kernel::Huber k;
   Icp kept;
@@ -242,6 +250,8 @@ TEMPLATE_TEST_CASE("kept match caches: a second registration answers as a fresh 
   // instead of reading caches that describe the old map (the KD-tree's would point into
   // rebuilt chunks).
   const std::uint64_t before = map.revision();
+  SceneOptions o;
+  o.noise = 0.01;
   o.seed = 79;
   map.insert(fastlo_test::to_sensor(make_scene(o), SE3d::Identity(), 40.0), Vec3d::Zero());
   CHECK(map.revision() != before);
@@ -263,13 +273,8 @@ TEMPLATE_TEST_CASE("the adaptive gate opens to gate_sigmas robust deviations abo
   // settles at ~3 x 5 cm = 15 cm, above its 10 cm floor. Against the matches a fixed 1 m gate
   // takes (which include ~2 % of points matched to a wrong plane), it keeps ~97.7 %; a gate
   // left at the floor (2 sigma) keeps ~94 %.
-  SceneOptions o;
-  o.noise = 0.002;
   TestType map;
-  map.insert(make_scene(o), Vec3d::Zero());
-  o.seed = 80;
-  o.noise = 0.05;
-  const Cloud src = fastlo_test::to_sensor(make_scene(o), known_motion(), 40.0);
+  const Cloud src = map_and_scan(map, 0.002, 80, 0.05);
   auto check = [&](auto kernel_tag) {
     using K = decltype(kernel_tag);
     RegistrationConfig rc;
