@@ -407,7 +407,8 @@ class PointToPlaneIcp {
                                    cfg_.weight_by_quality, partial_[c]);
         });
       }
-      // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate.
+      // Robust spread of this iteration's residuals (1.4826 MAD), for the next gate; 0 where
+      // it cannot change that gate (gate_spread).
       const double spread = cfg_.gate_sigmas > 0.0 ? gate_spread(n, !kFused) : 0.0;
       ne = detail::NormalEquations{};
       for (std::size_t c = 0; c < nchunks; ++c) ne += partial_[c];
