@@ -494,11 +494,15 @@ class PointToPlaneIcp {
     return n * sizeof(Cache) + alignof(Cache);
   }
 
+  /// Whether point i's residual is a planar match's: the residuals the gate and an adaptive
+  /// kernel see.
+  bool planar_match(std::size_t i) const { return !std::isnan(residual_[i]) && planar_[i]; }
+
   /// abs_ = |r| of the planar matches among residual_[0, n), in point order.
   void collect_planar_residuals(std::size_t n) {
     abs_.clear();
     for (std::size_t i = 0; i < n; ++i)
-      if (!std::isnan(residual_[i]) && planar_[i]) abs_.push_back(std::abs(residual_[i]));
+      if (planar_match(i)) abs_.push_back(std::abs(residual_[i]));
   }
 
   /// 1.4826 x the median |r| of the planar matches (abs_ already holds them when `collected`),
@@ -511,18 +515,12 @@ class PointToPlaneIcp {
   /// the first iterations the gate is at its floor, and the selection runs only before.
   double gate_spread(std::size_t n, bool collected) {
     const double gate_floor = cfg_.min_correspondence_distance, sigmas = cfg_.gate_sigmas;
-    auto low = [&](double a) { return sigmas * (1.4826 * a) <= gate_floor; };
     std::size_t total = 0, below = 0;
-    if (collected) {
-      total = abs_.size();
-      for (const double a : abs_) below += static_cast<std::size_t>(low(a));
-    } else {
-      for (std::size_t i = 0; i < n; ++i) {
-        const double r = residual_[i];
-        const bool use = !std::isnan(r) && planar_[i];
-        total += static_cast<std::size_t>(use);
-        below += static_cast<std::size_t>(use & low(std::abs(r)));
-      }
+    for (std::size_t i = 0; i < n; ++i) {
+      const bool use = planar_match(i);
+      total += static_cast<std::size_t>(use);
+      below += static_cast<std::size_t>(use &
+                                        (sigmas * (1.4826 * std::abs(residual_[i])) <= gate_floor));
     }
     if (total == 0 || below > total / 2) return 0.0;  // no matches, or the median is low
     if (!collected) collect_planar_residuals(n);
