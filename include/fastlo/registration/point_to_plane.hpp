@@ -496,7 +496,9 @@ class PointToPlaneIcp {
 
   /// Whether point i's residual is a planar match's: the residuals the gate and an adaptive
   /// kernel see.
-  bool planar_match(std::size_t i) const { return !std::isnan(residual_[i]) && planar_[i]; }
+  bool planar_match(std::size_t i) const {
+    return !std::isnan(residual_[i]) & (planar_[i] != 0);  // & : no branch in the count loop
+  }
 
   /// abs_ = |r| of the planar matches among residual_[0, n), in point order.
   void collect_planar_residuals(std::size_t n) {
