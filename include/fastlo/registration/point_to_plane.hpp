@@ -497,7 +497,9 @@ class PointToPlaneIcp {
   /// Whether point i's residual is a planar match's: the residuals the gate and an adaptive
   /// kernel see.
   bool planar_match(std::size_t i) const {
-    return !std::isnan(residual_[i]) & (planar_[i] != 0);  // & : no branch in the count loop
+    // Both tested, as integers: && made gate_spread's count loop branch on every point.
+    const unsigned finite = std::isnan(residual_[i]) ? 0u : 1u;
+    return (finite & static_cast<unsigned>(planar_[i] != 0)) != 0u;
   }
 
   /// abs_ = |r| of the planar matches among residual_[0, n), in point order.
