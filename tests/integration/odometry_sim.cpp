@@ -229,3 +229,40 @@ TEMPLATE_TEST_CASE("a moving start: PKO tracks from the first registration at 1 
     CHECK(err < 0.05);
   }
 }
+
+TEMPLATE_TEST_CASE("a moving start at 27 m/s: the second frame is found by the bootstrap guesses",
+                   "[odometry][sim]", correspondence::SurfelMap, correspondence::KdTreePlaneMap) {
+  // The second frame has no velocity to predict with and lies 2.7 m ahead, beyond what either
+  // map's correspondences reach from the first pose: PipelineConfig::bootstrap_reach scouts
+  // guesses along the heading. Without them the odometry stays metres behind for frames.
+  sim::World world(sim::WorldConfig{}, 7);
+  sim::DriveOptions opt;
+  opt.speed = 27.0;
+  const sim::Trajectory traj = sim::Trajectory::straight(world, 0, 1, 300.0, opt);
+  sim::SpinningConfig sensor;
+  sensor.azimuth_steps = 1000;
+  sensor.distortion = false;
+  const int frames = 5;
+  std::vector<SE3d> gt;
+  for (int k = 0; k < frames; ++k) gt.push_back(traj.pose(0.1 * k));
+  gt = sim::relative_to_first(gt);
+  auto max_error = [&](double reach) {
+    typename Odometry<PointXYZIT, TestType, kernel::Huber>::Config cfg;
+    cfg.pipeline.deskew = false;
+    cfg.pipeline.bootstrap_reach = reach;
+    Odometry<PointXYZIT, TestType, kernel::Huber> odo(cfg);
+    double worst = 0.0;
+    for (int k = 0; k < frames; ++k) {
+      const auto scan = sim::render_spinning(world, traj, 0.1 * k, sensor, 11, k);
+      const FrameResult r = odo.process(scan, 0.1 * k);
+      REQUIRE(r.pose.matrix().allFinite());
+      worst = std::max(worst, (r.pose.translation() - gt[k].translation()).norm());
+    }
+    return worst;
+  };
+  const double with = max_error(4.0), without = max_error(0.0);
+  INFO("largest position error: " << with << " m with bootstrap guesses, " << without
+                                  << " m without");
+  CHECK(with < 0.03);
+  CHECK(without > 1.0);
+}

@@ -138,11 +138,12 @@ class Odometry {
     const PipelineConfig& p = cfg_.pipeline;
     if (!(p.voxel_size > 0.0) || !(p.source_voxel_size > 0.0) || !(p.max_range > p.min_range) ||
         !(p.frame_period > 0.0) || p.retry_iterations < 1 || p.deskew_iterations < 0 ||
-        !(p.deskew_tolerance > 0.0))
+        !(p.deskew_tolerance > 0.0) || !(p.bootstrap_reach >= 0.0) ||
+        (p.bootstrap_reach > 0.0 && !(p.bootstrap_step > 0.0)))
       throw std::invalid_argument(
           "fastlo::Odometry: invalid PipelineConfig (voxel sizes, frame_period and "
           "deskew_tolerance must be positive, max_range > min_range, retry_iterations >= 1, "
-          "deskew_iterations >= 0)");
+          "deskew_iterations >= 0, bootstrap_reach >= 0 with bootstrap_step > 0)");
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
       throw std::invalid_argument(
           "fastlo::Odometry: time_source = point, but the point type has no time field");
@@ -225,7 +226,7 @@ class Odometry {
       // made a retried frame cost 14-22 ms, the whole p99 of the simulated drive.
       retry_.clear();
       if (pc.retry_yaw_deg > 0.0 && collapsed) {
-        for (int sgn : {1, -1, 2, -2}) {
+        for (int sgn : {1, -1, 2, -2, 4, -4}) {
           SE3d guess = prediction;
           guess.linear() = prediction.linear() *
                            Eigen::AngleAxisd(sgn * pc.retry_yaw_deg * M_PI / 180.0, Vec3d::UnitZ())
@@ -243,6 +244,16 @@ class Odometry {
         const double d = pc.retry_offset;
         for (const Vec3d& off : {Vec3d(d, 0, 0), Vec3d(-d, 0, 0), Vec3d(0, d, 0), Vec3d(0, -d, 0)})
           retry_.push_back({prediction * Eigen::Translation3d(off), RetryKind::kOffset});
+      }
+      // The second frame has no velocity: a sensor already moving when the odometry starts
+      // has travelled farther than the correspondences reach, so it is also registered from
+      // guesses along its x axis (docs/robustness.md, "A moving start").
+      if (poses_.size() == 1 && pc.bootstrap_reach > 0.0) {
+        const double step = pc.bootstrap_step;
+        for (double d = step; d <= pc.bootstrap_reach + 1e-9; d += step)
+          for (const double sgn : {1.0, -1.0})
+            retry_.push_back(
+                {prediction * Eigen::Translation3d(sgn * d, 0.0, 0.0), RetryKind::kOffset});
       }
       if (!retry_.empty()) {
         out.retried = true;
