@@ -11,11 +11,15 @@
 ///
 /// Closed paths (loop) are periodic with period duration(); pose(duration()) evaluates the end
 /// of the last segment, which coincides with the start to rounding (~1e-13 m).
+#include "sim_path.hpp"
+#include "sim_rng.hpp"
 #include "sim_world.hpp"
 
 #include <fastlo/core/types.hpp>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -33,13 +37,119 @@ struct DriveOptions {
   double corner_radius = 12.0;   ///< m, for the street-grid paths
 };
 
-/// One straight (curvature 0) or circular piece of a 2-D path.
-struct PathSegment {
-  Vec2d start = Vec2d::Zero();
-  double heading = 0.0;    ///< rad at the start
-  double length = 0.0;     ///< m
-  double curvature = 0.0;  ///< 1/m, positive = left turn
-  double s0 = 0.0;         ///< arc length at the start of the segment
+/// The corner radius of a street-grid path driven at `speed`: 12 m (DriveOptions' default) up
+/// to 12 m/s, then growing so that the lateral acceleration stays at 12 m/s^2, up to 20 m: the
+/// widest rounded corner that keeps the vehicle clear of the parked cars at a crossing of the
+/// default city (16 m streets).
+inline double street_corner_radius(double speed) {
+  return std::clamp(speed * speed / 12.0, 12.0, 20.0);
+}
+
+/// How a walker carries a handheld sensor around a closed route (Trajectory::walk).
+struct WalkOptions {
+  double speed = 1.35;            ///< m/s, mean while walking
+  double speed_variation = 0.17;  ///< relative, smooth: 1.12-1.58 m/s at the default speed
+  double duration = 0.0;          ///< s per lap; > 0: the speed is fitted to it (stops included)
+  double sensor_height = 1.4;     ///< m above the ground, hand-held
+  double turn_time_min = 2.0;     ///< s per corner at the mean speed (the radius follows)
+  double turn_time_max = 3.0;
+  int stops = 2;                   ///< short stops per lap, evenly spread
+  double stop_ramp = 1.0;          ///< s to slow down from walking to standing (and back)
+  double stop_hold_min = 1.5;      ///< s standing
+  double stop_hold_max = 2.5;
+  double swing_rate_deg = 90.0;    ///< peak yaw rate of a look-around (deg/s)
+  double swing_every = 3.0;        ///< s, mean pause between look-arounds (never in a turn)
+  double bob_amplitude = 0.025;    ///< m, vertical, per step
+  double bob_frequency = 1.85;     ///< Hz, steps
+  double wobble_deg = 2.0;         ///< peak roll and pitch of the hand (deg)
+};
+
+/// A carried sensor's motion on top of its path, closed-form in t: stops (the walker's clock
+/// stands still), look-around swings of the yaw, a slow yaw sway, the step bob and the hand's
+/// roll/pitch wobble. Stops and swings repeat with `period` (a lap); the waves run on.
+struct BodyMotion {
+  struct Stop {
+    double t0 = 0.0, ramp = 1.0, hold = 1.0;  ///< s: slowing starts at t0, standing for hold
+  };
+  struct Swing {
+    double t0 = 0.0, duration = 4.0, amplitude = 0.5, frequency = 0.4;  ///< s, rad, Hz
+  };
+  struct Wave {
+    double amplitude = 0.0, frequency = 1.0, phase = 0.0;  ///< a sin(2 pi f t + phase)
+    double at(double t) const {
+      return amplitude * std::sin(2.0 * 3.14159265358979323846 * frequency * t + phase);
+    }
+  };
+  std::vector<Stop> stops;
+  std::vector<Swing> swings;
+  Wave sway, roll_a, roll_b, pitch_a, pitch_b, bob_wave;
+  double height = 1.4;
+  double period = 0.0;  ///< s, 0: no repetition
+
+  /// Time not walked before t: the integral of the stops' slow-down profiles (raised-cosine
+  /// ramps from 1 to 0 and back), so the walker's clock t - paused(t) is smooth.
+  double paused(double t) const {
+    t = in_lap(t);
+    constexpr double pi = 3.14159265358979323846;
+    double sum = 0.0;
+    for (const Stop& st : stops) {
+      const double u = t - st.t0, r = st.ramp;
+      if (u <= 0.0) continue;
+      if (u < r) {
+        sum += 0.5 * (u - r / pi * std::sin(pi * u / r));
+      } else if (u < r + st.hold) {
+        sum += 0.5 * r + (u - r);
+      } else if (u < 2.0 * r + st.hold) {
+        const double v = u - r - st.hold;
+        sum += 0.5 * r + st.hold + 0.5 * (v + r / pi * std::sin(pi * v / r));
+      } else {
+        sum += r + st.hold;
+      }
+    }
+    return sum;
+  }
+
+  /// 1 while walking, 0 while standing: d(walker's clock)/dt.
+  double moving(double t) const {
+    t = in_lap(t);
+    constexpr double pi = 3.14159265358979323846;
+    double m = 1.0;
+    for (const Stop& st : stops) {
+      const double u = t - st.t0, r = st.ramp;
+      if (u <= 0.0 || u >= 2.0 * r + st.hold) continue;
+      if (u < r)
+        m -= 0.5 * (1.0 - std::cos(pi * u / r));
+      else if (u < r + st.hold)
+        m -= 1.0;
+      else
+        m -= 0.5 * (1.0 + std::cos(pi * (u - r - st.hold) / r));
+    }
+    return m;
+  }
+
+  /// Yaw relative to the path heading: swings (a sinusoid under a sin^2 window) plus the sway.
+  double yaw(double t) const {
+    const double tl = in_lap(t);
+    constexpr double pi = 3.14159265358979323846;
+    double y = sway.at(t);
+    for (const Swing& sw : swings) {
+      const double u = tl - sw.t0;
+      if (u <= 0.0 || u >= sw.duration) continue;
+      const double w = std::sin(pi * u / sw.duration);
+      y += w * w * sw.amplitude * std::sin(2.0 * pi * sw.frequency * u);
+    }
+    return y;
+  }
+  double roll(double t) const { return roll_a.at(t) + roll_b.at(t); }
+  double pitch(double t) const { return pitch_a.at(t) + pitch_b.at(t); }
+  /// The step bob: only while walking.
+  double bob(double t) const { return moving(t) * bob_wave.at(t); }
+
+ private:
+  double in_lap(double t) const {
+    if (period > 0.0 && (t < 0.0 || t > period)) t -= std::floor(t / period) * period;
+    return t;
+  }
 };
 
 class Trajectory {
@@ -57,59 +167,36 @@ class Trajectory {
   /// starts (and ends) in the middle of its first edge, waypoints[0] -> waypoints[1].
   static Trajectory from_waypoints(const World& world, const std::vector<Vec2d>& wp, bool closed,
                                    const DriveOptions& opt) {
+    return from_waypoints(world, wp, closed, std::vector<double>(wp.size(), opt.corner_radius),
+                          opt);
+  }
+
+  /// As above with its own corner radius at each waypoint (the ends of an open path have none).
+  static Trajectory from_waypoints(const World& world, const std::vector<Vec2d>& wp, bool closed,
+                                   const std::vector<double>& radius, const DriveOptions& opt) {
     const std::size_t n = wp.size();
-    if (n < 2 || (closed && n < 3))
-      throw std::invalid_argument("sim_trajectory.hpp: need >= 2 waypoints (3 when closed)");
-    if (!(opt.speed > 0.0) || opt.speed_variation < 0.0 || opt.speed_variation >= 1.0)
-      throw std::invalid_argument("sim_trajectory.hpp: speed must be > 0, variation in [0, 1)");
+    if (n < 2 || (closed && n < 3) || radius.size() != n)
+      throw std::invalid_argument(
+          "sim_trajectory.hpp: need >= 2 waypoints (3 when closed), one radius each");
+    check_speed(opt);
     Trajectory t;
     t.opt_ = opt;
     t.ground_ = world.ground();
     t.closed_ = closed;
-    const std::size_t n_edges = closed ? n : n - 1;
-    // Tangent length at each waypoint (0 at the ends of an open path).
-    std::vector<double> tangent(n, 0.0), turn(n, 0.0);
-    for (std::size_t i = 0; i < n; ++i) {
-      if (!closed && (i == 0 || i == n - 1)) continue;
-      const Vec2d a = wp[(i + n - 1) % n], b = wp[i], c = wp[(i + 1) % n];
-      const Vec2d u = (b - a).normalized(), v = (c - b).normalized();
-      turn[i] = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
-      tangent[i] = opt.corner_radius * std::tan(0.5 * std::abs(turn[i]));
-    }
-    const auto add = [&t](const Vec2d& start, double heading, double length, double curvature) {
-      if (length <= 0.0) return;
-      t.segs_.push_back(PathSegment{start, heading, length, curvature, t.length_});
-      t.length_ += length;
-    };
-    for (std::size_t e = 0; e < n_edges; ++e) {
-      const Vec2d a = wp[e], b = wp[(e + 1) % n];
-      const double len = (b - a).norm();
-      const Vec2d u = (b - a) / len;
-      const double heading = std::atan2(u.y(), u.x());
-      const double ta = tangent[e], tb = tangent[(e + 1) % n];
-      if (ta + tb > len + 1e-9)
-        throw std::invalid_argument("sim_trajectory.hpp: corner_radius too large for edge " +
-                                    std::to_string(e));
-      const std::size_t j = (e + 1) % n;
-      const bool has_corner = closed || j != n - 1;
-      if (closed && e == 0) {
-        const Vec2d mid = a + 0.5 * len * u;
-        add(mid, heading, 0.5 * len - tb, 0.0);
-      } else {
-        add(a + ta * u, heading, len - ta - tb, 0.0);
-      }
-      if (has_corner && turn[j] != 0.0) {
-        add(b - tb * u, heading, opt.corner_radius * std::abs(turn[j]),
-            (turn[j] > 0.0 ? 1.0 : -1.0) / opt.corner_radius);
-      }
-    }
-    if (closed) {
-      const Vec2d a = wp[0], b = wp[1];
-      const double len = (b - a).norm();
-      const Vec2d u = (b - a) / len;
-      add(a + tangent[0] * u, std::atan2(u.y(), u.x()), 0.5 * len - tangent[0], 0.0);
-    }
-    t.duration_ = t.length_ / opt.speed;
+    t.path_ = rounded_path(wp, closed, radius);
+    t.set_duration(0.0);
+    return t;
+  }
+
+  /// Drives along a given path (open), from its start.
+  static Trajectory along(const World& world, const Path& path, const DriveOptions& opt) {
+    if (path.empty()) throw std::invalid_argument("sim_trajectory.hpp: empty path");
+    check_speed(opt);
+    Trajectory t;
+    t.opt_ = opt;
+    t.ground_ = world.ground();
+    t.path_ = path;
+    t.set_duration(0.0);
     return t;
   }
 
@@ -172,23 +259,27 @@ class Trajectory {
     return from_waypoints(world, wp, false, opt);
   }
 
-  /// Nominal duration: one lap of a closed path, the end of an open one.
+  /// Nominal duration: one lap of a closed path (with its stops), the end of an open one.
   double duration() const { return duration_; }
   /// Nominal 2-D path length (m).
-  double length() const { return length_; }
+  double length() const { return path_.length(); }
   bool closed() const { return closed_; }
-  const std::vector<PathSegment>& segments() const { return segs_; }
+  const Path& path() const { return path_; }
+  const std::vector<PathSegment>& segments() const { return path_.segments(); }
   const DriveOptions& options() const { return opt_; }
+  /// The carried sensor's motion on top of the path (empty unless walk()).
+  const BodyMotion& body() const { return body_; }
 
-  /// Arc length driven at time t. Periodic for closed paths; t in [0, duration] maps to
+  /// Arc length travelled at time t. Periodic for closed paths; t in [0, duration] maps to
   /// [0, length] without wrapping.
   double arc_length(double t) const {
     if (fixed_) return 0.0;
     if (closed_ && (t < 0.0 || t > duration_)) t -= std::floor(t / duration_) * duration_;
+    if (carried_) t -= body_.paused(t);  // walking time: it stands still while stopped
     const double v = opt_.speed, a = opt_.speed_variation;
     double s = v * t;
-    if (a != 0.0 && duration_ > 0.0) {
-      const double w = 2.0 * 3.14159265358979323846 * opt_.variation_cycles / duration_;
+    if (a != 0.0 && nominal_ > 0.0) {
+      const double w = 2.0 * 3.14159265358979323846 * opt_.variation_cycles / nominal_;
       s += v * a / w * (1.0 - std::cos(w * t));
     }
     return s;
@@ -198,10 +289,11 @@ class Trajectory {
   SE3d pose(double t) const {
     if (fixed_) return fixed_pose_;
     double s = arc_length(t);
-    if (closed_) s = std::clamp(s, 0.0, length_);
+    if (closed_) s = std::clamp(s, 0.0, path_.length());
     Vec2d p;
     double heading;
-    eval(s, p, heading);
+    path_.eval(s, p, heading);
+    if (carried_) return carried_pose(t, p, heading);
     const Vec2d f(std::cos(heading), std::sin(heading));
     const Vec2d l(-f.y(), f.x());
     const double hw = 0.5 * opt_.wheelbase, ht = 0.5 * opt_.track;
@@ -221,53 +313,85 @@ class Trajectory {
   }
 
  private:
-  /// Position and heading at arc length s; beyond the ends an open path continues along its
-  /// end tangents.
-  void eval(double s, Vec2d& p, double& heading) const {
-    std::size_t k = 0;
-    if (s >= length_) {
-      k = segs_.size() - 1;
-    } else if (s > 0.0) {
-      std::size_t lo = 0, hi = segs_.size() - 1;
-      while (lo < hi) {  // last segment with s0 <= s
-        const std::size_t mid = (lo + hi + 1) / 2;
-        if (segs_[mid].s0 <= s)
-          lo = mid;
-        else
-          hi = mid - 1;
+  static void check_speed(const DriveOptions& opt) {
+    if (!(opt.speed > 0.0) || opt.speed_variation < 0.0 || opt.speed_variation >= 1.0)
+      throw std::invalid_argument("sim_trajectory.hpp: speed must be > 0, variation in [0, 1)");
+  }
+
+  /// Nominal durations: moving (length / speed) and in all (plus the time spent stopped).
+  void set_duration(double stopped) {
+    nominal_ = path_.length() / opt_.speed;
+    duration_ = nominal_ + stopped;
+  }
+
+  /// Lines between the waypoints joined by arcs of radius[i] tangent to both edges.
+  static Path rounded_path(const std::vector<Vec2d>& wp, bool closed,
+                           const std::vector<double>& radius) {
+    const std::size_t n = wp.size();
+    const std::size_t n_edges = closed ? n : n - 1;
+    // Tangent length at each waypoint (0 at the ends of an open path).
+    std::vector<double> tangent(n, 0.0), turn(n, 0.0);
+    for (std::size_t i = 0; i < n; ++i) {
+      if (!closed && (i == 0 || i == n - 1)) continue;
+      const Vec2d a = wp[(i + n - 1) % n], b = wp[i], c = wp[(i + 1) % n];
+      const Vec2d u = (b - a).normalized(), v = (c - b).normalized();
+      turn[i] = std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v));
+      tangent[i] = radius[i] * std::tan(0.5 * std::abs(turn[i]));
+    }
+    Path path;
+    for (std::size_t e = 0; e < n_edges; ++e) {
+      const Vec2d a = wp[e], b = wp[(e + 1) % n];
+      const double len = (b - a).norm();
+      const Vec2d u = (b - a) / len;
+      const double heading = std::atan2(u.y(), u.x());
+      const double ta = tangent[e], tb = tangent[(e + 1) % n];
+      if (ta + tb > len + 1e-9)
+        throw std::invalid_argument("sim_trajectory.hpp: corner_radius too large for edge " +
+                                    std::to_string(e));
+      const std::size_t j = (e + 1) % n;
+      const bool has_corner = closed || j != n - 1;
+      if (closed && e == 0) {
+        const Vec2d mid = a + 0.5 * len * u;
+        path.add(mid, heading, 0.5 * len - tb, 0.0);
+      } else {
+        path.add(a + ta * u, heading, len - ta - tb, 0.0);
       }
-      k = lo;
+      if (has_corner && turn[j] != 0.0) {
+        path.add(b - tb * u, heading, radius[j] * std::abs(turn[j]),
+                 (turn[j] > 0.0 ? 1.0 : -1.0) / radius[j]);
+      }
     }
-    const PathSegment& g = segs_[k];
-    const double ds = s - g.s0;
-    if (g.curvature != 0.0 && (ds < 0.0 || ds > g.length)) {  // beyond a bent open end
-      const double de = ds < 0.0 ? 0.0 : g.length;
-      eval_in(g, de, p, heading);
-      p += (ds - de) * Vec2d(std::cos(heading), std::sin(heading));
-      return;
+    if (closed) {
+      const Vec2d a = wp[0], b = wp[1];
+      const double len = (b - a).norm();
+      const Vec2d u = (b - a) / len;
+      path.add(a + tangent[0] * u, std::atan2(u.y(), u.x()), 0.5 * len - tangent[0], 0.0);
     }
-    eval_in(g, ds, p, heading);
+    return path;
   }
 
-  static void eval_in(const PathSegment& g, double ds, Vec2d& p, double& heading) {
-    if (g.curvature == 0.0) {
-      heading = g.heading;
-      p = g.start + ds * Vec2d(std::cos(g.heading), std::sin(g.heading));
-      return;
-    }
-    const double k = g.curvature;
-    heading = g.heading + k * ds;
-    p = g.start + Vec2d((std::sin(heading) - std::sin(g.heading)) / k,
-                        (std::cos(g.heading) - std::cos(heading)) / k);
+  /// The carried sensor: at body_.height (plus the step bob) above the ground, level but for
+  /// the wobble, looking along the path heading plus the look-around yaw.
+  SE3d carried_pose(double t, const Vec2d& p, double heading) const {
+    const double yaw = heading + body_.yaw(t);
+    const double roll = body_.roll(t), pitch = body_.pitch(t);
+    SE3d T = SE3d::Identity();
+    T.linear() = (Eigen::AngleAxisd(yaw, Vec3d::UnitZ()) *
+                  Eigen::AngleAxisd(pitch, Vec3d::UnitY()) * Eigen::AngleAxisd(roll, Vec3d::UnitX()))
+                     .toRotationMatrix();
+    T.translation() = Vec3d(p.x(), p.y(), ground_.height(p.x(), p.y()) + body_.height + body_.bob(t));
+    return T;
   }
 
-  std::vector<PathSegment> segs_;
+  Path path_;
   Ground ground_;
   DriveOptions opt_;
-  double length_ = 0.0;
+  BodyMotion body_;
+  double nominal_ = 0.0;
   double duration_ = 0.0;
   bool closed_ = false;
   bool fixed_ = false;
+  bool carried_ = false;
   SE3d fixed_pose_ = SE3d::Identity();
 };
 
