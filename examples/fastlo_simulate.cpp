@@ -1,9 +1,16 @@
 // SPDX-License-Identifier: MIT
-/// fastlo_simulate: render a synthetic LiDAR drive through a procedural city, with ground truth.
+/// fastlo_simulate: render a synthetic LiDAR drive (or walk) through a procedural world, with
+/// ground truth.
 ///
 ///   fastlo_simulate --out DIR [--sensor hdl64|mid360] [--frames N] [--seed S]
-///                   [--trajectory loop|straight|zigzag] [--speed m/s] [--noise m]
+///                   [--world city|highway|campus]
+///                   [--trajectory loop|straight|zigzag|highway|walk] [--speed m/s] [--noise m]
 ///                   [--dropout p] [--distortion on|off] [--threads N]
+///
+/// Each world has its own paths (sim::make_scenario): the city its streets (loop, the default,
+/// straight, zigzag), the highway its road (highway, in the middle or outer lane, default speed
+/// 25 m/s), the campus a hand-held walk once around its route that ends where it started at the
+/// last scan (walk, 1.35 m/s by default); other combinations are rejected.
 ///
 /// hdl64 writes the KITTI layout: DIR/velodyne/NNNNNN.bin (float32 x y z reflectance),
 /// DIR/calib.txt (KITTI sequence 00's P0-P3 and Tr), DIR/times.txt, DIR/poses.txt (ground
@@ -65,20 +72,29 @@ std::string frame_name(std::size_t k, const char* ext) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  CLI::App app{"Render a synthetic LiDAR drive through a procedural city, with ground truth."};
-  std::string out, sensor = "hdl64", kind = "loop", distortion = "on";
+  CLI::App app{"Render a synthetic LiDAR drive through a procedural world, with ground truth."};
+  std::string out, sensor = "hdl64", world_kind = "city", kind, distortion = "on";
   std::size_t frames = 500;
   std::uint64_t seed = 1;
-  double speed = 8.0, noise = -1.0, dropout = 0.02;
+  double speed = 0.0, noise = -1.0, dropout = 0.02;
   unsigned threads = 1;
   app.add_option("--out", out, "output directory")->required();
   app.add_option("--sensor", sensor, "hdl64 (KITTI layout) or mid360 (PLY)")
       ->check(CLI::IsMember({"hdl64", "mid360"}));
   app.add_option("--frames", frames, "number of scans (10 Hz)")->check(CLI::Range(1, 1000000));
   app.add_option("--seed", seed, "world and noise seed");
-  app.add_option("--trajectory", kind, "loop, straight or zigzag")
-      ->check(CLI::IsMember({"loop", "straight", "zigzag"}));
-  app.add_option("--speed", speed, "mean speed, m/s")->check(CLI::Range(0.1, 50.0));
+  app.add_option("--world", world_kind,
+                 "city (streets and blocks), highway (long straights and wide curves, rails, "
+                 "gantries, overpasses) or campus (low buildings, trees, walkways; for mid360)")
+      ->check(CLI::IsMember({"city", "highway", "campus"}));
+  app.add_option("--trajectory", kind,
+                 "city: loop (default), straight or zigzag; highway: highway (the road, "
+                 "default); campus: walk (hand-held, once around, default)")
+      ->check(CLI::IsMember({"loop", "straight", "zigzag", "highway", "walk"}));
+  app.add_option("--speed", speed,
+                 "mean speed, m/s (default 8 city, 25 highway, 1.35 walk; a walk 0.5-2.5, "
+                 "its speed fitted by a few % to end at home)")
+      ->check(CLI::Range(0.1, 50.0));
   app.add_option("--noise", noise, "range noise sigma, m (default 0.01 hdl64, 0.02 mid360)");
   app.add_option("--dropout", dropout, "probability of losing a return")
       ->check(CLI::Range(0.0, 1.0));
@@ -92,24 +108,16 @@ int main(int argc, char** argv) {
   const bool hdl = sensor == "hdl64";
   const double period = 0.1;
   try {
-    // Size the city to the drive: the loop stays inside a 6 x 6 city, the open paths need room.
-    sim::DriveOptions drive;
-    drive.speed = speed;
-    const double drive_length = speed * period * static_cast<double>(frames + 1);
-    sim::WorldConfig wc;
-    const double pitch = wc.block_size + wc.street_width;
-    if (kind == "straight") {
-      wc.blocks_x = static_cast<int>(std::ceil((drive_length + 20.0) / pitch)) + 1;
-      wc.blocks_y = 2;
-    } else if (kind == "zigzag") {
-      const int edges = static_cast<int>(std::ceil(drive_length / (pitch - drive.corner_radius)));
-      wc.blocks_x = wc.blocks_y = edges / 2 + 3;  // starts at crossing (1, 1)
-    }
-    const sim::World world(wc, seed);
-    const sim::Trajectory traj =
-        kind == "loop"       ? sim::Trajectory::loop_up_to(world, drive_length, drive)
-        : kind == "straight" ? sim::Trajectory::straight(world, 0, 1, drive_length + 10.0, drive)
-                             : sim::Trajectory::zigzag(world, 1, 1, drive_length + 10.0, drive);
+    sim::ScenarioOptions so;
+    so.world = world_kind;
+    so.trajectory = kind;
+    so.speed = speed;
+    so.frames = frames;
+    so.period = period;
+    so.seed = seed;
+    const sim::Scenario scenario = sim::make_scenario(so);
+    const sim::World& world = scenario.world;
+    const sim::Trajectory& traj = scenario.trajectory;
 
     sim::SpinningConfig spin;
     sim::LivoxConfig livox;
@@ -197,7 +205,7 @@ int main(int argc, char** argv) {
     std::printf(
         "fastlo_simulate: %zu frames (%s, %s %.1f m%s), %.0f points/scan, path %.1f m "
         "(%.2f laps), %.1f s\n",
-        frames, sensor.c_str(), kind.c_str(), traj.length(), traj.closed() ? ", closed" : "",
+        frames, sensor.c_str(), scenario.kind.c_str(), traj.length(), traj.closed() ? ", closed" : "",
         total / static_cast<double>(frames), path, path / traj.length(), secs);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fastlo_simulate: %s\n", e.what());

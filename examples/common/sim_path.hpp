@@ -73,6 +73,20 @@ class Path {
     return out;
   }
 
+  /// The part of the path beyond arc length s, starting at arc length 0.
+  Path after(double s) const {
+    Path out;
+    for (const PathSegment& g : segs_) {
+      if (g.s0 + g.length <= s) continue;
+      const double cut = std::max(0.0, s - g.s0);
+      Vec2d p;
+      double h;
+      eval_in(g, cut, p, h);
+      out.add(p, h, g.length - cut, g.curvature);
+    }
+    return out;
+  }
+
   /// Position and heading at arc length s; beyond the ends the path continues along its end
   /// tangents.
   void eval(double s, Vec2d& p, double& heading) const {

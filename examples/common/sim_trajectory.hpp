@@ -259,6 +259,79 @@ class Trajectory {
     return from_waypoints(world, wp, false, opt);
   }
 
+  /// Along the highway world's road in lane `lane` (-1: the middle lane of three, the outer
+  /// of two) of the carriageway for increasing arc length, from `start` metres along the road
+  /// (on its first straight). The lane is the road's centre line offset sideways, so the
+  /// heading stays continuous and the sensor on the carriageway at any speed.
+  static Trajectory highway(const World& world, const DriveOptions& opt = {}, int lane = -1,
+                            double start = 150.0) {
+    const HighwayLayout& hw = world.highway();
+    if (hw.road.empty())
+      throw std::invalid_argument("sim_trajectory.hpp: highway() needs a highway world");
+    if (lane < 0) lane = std::min(1, hw.lanes - 1);
+    if (lane >= hw.lanes)
+      throw std::invalid_argument("sim_trajectory.hpp: the highway has " +
+                                  std::to_string(hw.lanes) + " lanes each way");
+    if (!(start >= 0.0) || start >= hw.road.segments().front().length)
+      throw std::invalid_argument("sim_trajectory.hpp: highway start must be on the first straight");
+    return along(world, hw.road.offset(hw.lane_offset(lane)).after(start), opt);
+  }
+
+  /// A hand-held walk once around the campus world's route (closed: it ends where it starts),
+  /// with corners of 2-3 s, smooth speed changes, short stops, look-around swings, step bob and
+  /// hand wobble (WalkOptions); everything random comes from `seed`.
+  static Trajectory walk(const World& world, const WalkOptions& opt = {},
+                         std::uint64_t seed = 1) {
+    const std::vector<Vec2d>& wp = world.route();
+    if (wp.size() < 3)
+      throw std::invalid_argument("sim_trajectory.hpp: walk() needs a campus world's route");
+    if (!(opt.speed > 0.0) || opt.speed_variation < 0.0 || opt.speed_variation >= 1.0 ||
+        opt.stops < 0 || !(opt.turn_time_min > 0.0) || opt.turn_time_max < opt.turn_time_min)
+      throw std::invalid_argument("sim_trajectory.hpp: bad WalkOptions");
+    SplitMix64 rng(counter_hash(seed, 0x77616c6bULL, 0, 0));
+    const std::size_t n = wp.size();
+    std::vector<double> theta(n), turn_time(n), radius(n);
+    double perimeter = 0.0, shortcut = 0.0;  // shortcut: seconds the rounding saves per m/s
+    for (std::size_t i = 0; i < n; ++i) {
+      const Vec2d u = (wp[i] - wp[(i + n - 1) % n]).normalized();
+      const Vec2d v = (wp[(i + 1) % n] - wp[i]).normalized();
+      theta[i] = std::abs(std::atan2(u.x() * v.y() - u.y() * v.x(), u.dot(v)));
+      turn_time[i] = rng.uniform(opt.turn_time_min, opt.turn_time_max);
+      perimeter += (wp[(i + 1) % n] - wp[i]).norm();
+      shortcut += turn_time[i] * (2.0 * std::tan(0.5 * theta[i]) - theta[i]) / theta[i];
+    }
+    std::vector<BodyMotion::Stop> stops(static_cast<std::size_t>(opt.stops));
+    double stopped = 0.0;
+    for (auto& st : stops) {
+      st.ramp = opt.stop_ramp;
+      st.hold = rng.uniform(opt.stop_hold_min, opt.stop_hold_max);
+      stopped += st.ramp + st.hold;
+    }
+    DriveOptions d;
+    d.speed = opt.speed;
+    d.speed_variation = opt.speed_variation;
+    if (opt.duration > 0.0) {
+      if (!(opt.duration > stopped + 10.0))
+        throw std::invalid_argument("sim_trajectory.hpp: walk duration too short for its stops");
+      d.speed = perimeter / (opt.duration - stopped + shortcut);
+    }
+    for (std::size_t i = 0; i < n; ++i)  // the corner's tangent stays within the campus's bound
+      radius[i] = std::min(d.speed * turn_time[i] / theta[i],
+                           0.99 * World::kCornerTangent / std::tan(0.5 * theta[i]));
+    Trajectory t = from_waypoints(world, wp, true, radius, d);
+    t.carried_ = true;
+    t.opt_.variation_cycles = std::max(1, static_cast<int>(std::lround(t.nominal_ / 15.0)));
+    t.set_duration(stopped);
+    t.body_ = walk_body(opt, rng, t.duration_);
+    for (std::size_t k = 0; k < stops.size(); ++k) {  // evenly spread, a little jitter
+      const double mid = t.duration_ * (k + 1.0) / (stops.size() + 1.0);
+      stops[k].t0 = mid - stops[k].ramp - 0.5 * stops[k].hold + rng.uniform(-0.03, 0.03) * t.duration_;
+    }
+    t.body_.stops = stops;
+    t.body_.swings = t.place_swings(opt, rng);
+    return t;
+  }
+
   /// Nominal duration: one lap of a closed path (with its stops), the end of an open one.
   double duration() const { return duration_; }
   /// Nominal 2-D path length (m).
@@ -368,6 +441,62 @@ class Trajectory {
       path.add(a + tangent[0] * u, std::atan2(u.y(), u.x()), 0.5 * len - tangent[0], 0.0);
     }
     return path;
+  }
+
+  /// The walk's waves (sway, wobble, bob): frequencies fixed, phases random.
+  static BodyMotion walk_body(const WalkOptions& opt, SplitMix64& rng, double period) {
+    constexpr double deg = 3.14159265358979323846 / 180.0, two_pi = 6.283185307179586;
+    BodyMotion b;
+    b.height = opt.sensor_height;
+    b.period = period;
+    const double w = opt.wobble_deg * deg;
+    b.sway = {5.0 * deg, 0.21, rng.uniform(0.0, two_pi)};
+    b.roll_a = {0.55 * w, 0.5 * opt.bob_frequency, rng.uniform(0.0, two_pi)};
+    b.roll_b = {0.4 * w, 0.37, rng.uniform(0.0, two_pi)};
+    b.pitch_a = {0.45 * w, opt.bob_frequency, rng.uniform(0.0, two_pi)};
+    b.pitch_b = {0.5 * w, 0.29, rng.uniform(0.0, two_pi)};
+    b.bob_wave = {opt.bob_amplitude, opt.bob_frequency, rng.uniform(0.0, two_pi)};
+    return b;
+  }
+
+  /// Time at which the walk reaches arc length s (bisection: s(t) never decreases).
+  double time_at(double s) const {
+    double lo = 0.0, hi = duration_;
+    for (int k = 0; k < 60; ++k) {
+      const double mid = 0.5 * (lo + hi);
+      (arc_length(mid) < s ? lo : hi) = mid;
+    }
+    return 0.5 * (lo + hi);
+  }
+
+  /// Look-around swings, one after another with pauses, never during a corner: their yaw rate
+  /// adds to the turn's only through the slow sway.
+  std::vector<BodyMotion::Swing> place_swings(const WalkOptions& opt, SplitMix64& rng) const {
+    constexpr double deg = 3.14159265358979323846 / 180.0;
+    std::vector<std::pair<double, double>> corners;
+    for (const PathSegment& g : path_.segments())
+      if (g.curvature != 0.0) corners.emplace_back(time_at(g.s0) - 0.3, time_at(g.s0 + g.length) + 0.3);
+    std::vector<BodyMotion::Swing> out;
+    double t = rng.uniform(1.0, 3.0);
+    while (t < duration_) {
+      BodyMotion::Swing sw;
+      sw.duration = rng.uniform(3.5, 5.0);
+      sw.amplitude = rng.uniform(25.0, 35.0) * deg;
+      const double rate = rng.uniform(0.85, 1.0) * opt.swing_rate_deg * deg;
+      sw.frequency = rate / (2.0 * 3.14159265358979323846 * sw.amplitude);
+      if (t + sw.duration > duration_ - 0.5) break;
+      bool moved = false;
+      for (const auto& c : corners)
+        if (t < c.second && t + sw.duration > c.first) {
+          t = c.second;
+          moved = true;
+        }
+      if (moved) continue;
+      sw.t0 = t;
+      out.push_back(sw);
+      t += sw.duration + opt.swing_every * rng.uniform(0.5, 1.5);
+    }
+    return out;
   }
 
   /// The carried sensor: at body_.height (plus the step bob) above the ground, level but for

@@ -4,7 +4,13 @@
 /// ray caster over a uniform 2-D grid (Amanatides and Woo, "A fast voxel traversal algorithm for
 /// ray tracing", Eurographics 1987, in 2-D: cells are vertical columns).
 ///
-/// Layout (metres, world frame, z up): streets run along x = i * P and y = j * P with
+/// Three layouts (WorldConfig::layout). The city (below); a highway (WorldConfig::highway, and
+/// HighwayLayout for its cross-section): a road of long straights and wide curves with guard
+/// rails, a median barrier, gantries, overpasses and embankments in open land; a campus
+/// (WorldConfig::campus): low buildings, trees, benches, walls and covered walkways around a
+/// closed walking route (route()).
+///
+/// City layout (metres, world frame, z up): streets run along x = i * P and y = j * P with
 /// P = block_size + street_width, i in [0, blocks_x], j in [0, blocks_y]; block (i, j) fills
 /// [i P + W/2, (i+1) P - W/2] x [j P + W/2, (j+1) P - W/2]. Open land (margin) surrounds the
 /// city. The ground is a continuous piecewise-planar heightfield (two triangles per ground cell),
@@ -14,6 +20,7 @@
 /// object from its own SplitMix64 stream keyed by (seed, item): the same pair always gives the
 /// same world, bit for bit, with one build; another compiler may round differently (FMA), which
 /// moves coordinates by ulps but keeps the layout.
+#include "sim_path.hpp"
 #include "sim_rng.hpp"
 
 #include <fastlo/core/types.hpp>
@@ -28,8 +35,6 @@
 #include <vector>
 
 namespace fastlo::sim {
-
-using Vec2d = Eigen::Vector2d;
 
 /// Axis-aligned box (buildings, cars, walls, bushes).
 struct Box {
@@ -239,6 +244,9 @@ inline bool intersect(const Sphere& s, const Vec3d& o, const Vec3d& d, double& b
   return true;
 }
 
+/// Which procedural world to build.
+enum class Layout { city, highway, campus };
+
 /// What to put in the world. Defaults: a 6 x 6 block city (~460 m square) with 130 m of open
 /// land around it, gentle slopes (+-1.5 m, <= ~6 %).
 struct WorldConfig {
@@ -258,6 +266,9 @@ struct WorldConfig {
   double tree_probability = 0.35;  ///< per kerb slot of ~18 m
   bool clutter = true;             ///< scattered trees, bushes, sheds and walls on the open land
   double clutter_density = 12.0;   ///< objects per hectare of open land
+  Layout layout = Layout::city;    ///< highway and campus ignore the city fields above
+  double highway_length = 3000.0;  ///< m of road (highway), from its start at the origin
+  double route_length = 150.0;     ///< m, the campus's closed walking route (its polygon)
   /// User primitives, added after the procedural ones (e.g. a test wall).
   std::vector<Box> extra_boxes;
   std::vector<Cylinder> extra_cylinders;
@@ -272,6 +283,75 @@ struct WorldConfig {
     c.margin = half_size;
     return c;
   }
+
+  /// A highway of `length` metres of road (plus open land `margin` beside it). Its ground is
+  /// finer than the city's: the embankments and ditches are a few metres wide.
+  static WorldConfig highway(double length = 3000.0) {
+    WorldConfig c;
+    c.layout = Layout::highway;
+    c.city = false;
+    c.clutter = false;
+    c.highway_length = length;
+    c.ground_amplitude = 1.5;
+    c.ground_wavelength = 400.0;
+    c.ground_cell = 2.0;
+    c.grid_cell = 2.0;
+    return c;
+  }
+
+  /// A campus around a closed walking route of `route_length` metres, for a MID360-like sensor
+  /// (40 m range): open land `margin` beyond the campus.
+  static WorldConfig campus(double route_length = 150.0) {
+    WorldConfig c;
+    c.layout = Layout::campus;
+    c.city = false;
+    c.clutter = false;
+    c.route_length = route_length;
+    c.margin = 60.0;
+    c.ground_amplitude = 0.6;
+    c.ground_wavelength = 120.0;
+    c.ground_cell = 4.0;
+    c.grid_cell = 2.0;
+    return c;
+  }
+};
+
+/// The highway's road: its centre line (the median) and cross-section. Traffic keeps right:
+/// driving along the road (increasing arc length), the carriageway is on the right (lateral
+/// offsets < 0), lane 0 next to the median. Offsets from the centre line, outwards: median
+/// barrier (0.25), inner shoulder to 1.3, `lanes` lanes of 3.5 m, a 2.5 m outer shoulder to
+/// edge(), the guard rail's beam at rail() and its posts just behind it, a flat verge to
+/// edge() + 2, then the embankment (1:2) down to the land, a ditch, and the land.
+struct HighwayLayout {
+  Path road;
+  int lanes = 3;                  ///< per carriageway
+  std::vector<double> level;      ///< road surface height at each segment's start and end
+  static constexpr double kLaneWidth = 3.5;
+  static constexpr double kInner = 1.3;  ///< m from the centre line to lane 0's inner edge
+
+  /// Lateral offset of lane `lane`'s centre on the carriageway for increasing arc length.
+  double lane_offset(int lane) const { return -(kInner + kLaneWidth * (lane + 0.5)); }
+  double edge() const { return kInner + kLaneWidth * lanes + 2.5; }
+  double rail() const { return edge() + 0.6; }
+  /// Road surface height at arc length s: flat along each straight, a smooth step along each
+  /// curve (so the rails and the median of a straight are single boxes).
+  double surface(double s) const {
+    const std::size_t k = road.segment_at(s);
+    const PathSegment& g = road.segments()[k];
+    const double u = std::clamp((s - g.s0) / g.length, 0.0, 1.0);
+    return level[2 * k] + (level[2 * k + 1] - level[2 * k]) * u * u * (3.0 - 2.0 * u);
+  }
+};
+
+/// A band of a path segment: lateral offsets [da, db], heights [z0, z1] above the ground at
+/// each piece's centre (standing: from below the ground up to z1), cut into axis-aligned pieces
+/// whose footprints deviate from the band by at most `step` and are at most max_piece long.
+struct Band {
+  double da = 0.0, db = 0.0, z0 = 0.0, z1 = 1.0;
+  float refl = 0.5f;
+  double step = 0.05;
+  double max_piece = 1e9;
+  bool standing = false;
 };
 
 /// The world: primitives plus the grid that accelerates ray casting.
@@ -280,9 +360,13 @@ class World {
   World(const WorldConfig& cfg, std::uint64_t seed) : cfg_(cfg), seed_(seed) {
     validate();
     SplitMix64 rng = stream(0, 0, 0);
+    if (cfg_.layout == Layout::highway) build_road();
+    if (cfg_.layout == Layout::campus) build_route();
     build_ground(rng);
     if (cfg_.city) build_city();
     if (cfg_.clutter) build_clutter();
+    if (cfg_.layout == Layout::highway) build_highway();
+    if (cfg_.layout == Layout::campus) build_campus();
     boxes_.insert(boxes_.end(), cfg_.extra_boxes.begin(), cfg_.extra_boxes.end());
     cylinders_.insert(cylinders_.end(), cfg_.extra_cylinders.begin(), cfg_.extra_cylinders.end());
     spheres_.insert(spheres_.end(), cfg_.extra_spheres.begin(), cfg_.extra_spheres.end());
@@ -296,6 +380,11 @@ class World {
   const std::vector<Box>& boxes() const { return boxes_; }
   const std::vector<Cylinder>& cylinders() const { return cylinders_; }
   const std::vector<Sphere>& spheres() const { return spheres_; }
+  /// The highway's road (empty road unless Layout::highway).
+  const HighwayLayout& highway() const { return highway_; }
+  /// The campus's walking route: a closed polygon, counter-clockwise (empty unless
+  /// Layout::campus).
+  const std::vector<Vec2d>& route() const { return route_; }
 
   /// Street spacing P = block_size + street_width.
   double street_pitch() const { return cfg_.block_size + cfg_.street_width; }
@@ -407,7 +496,9 @@ class World {
   void build_ground(SplitMix64& rng) {
     const double g = cfg_.ground_cell;
     double xa, xb, ya, yb;
-    if (cfg_.city) {
+    if (cfg_.layout != Layout::city) {
+      layout_bounds(xa, xb, ya, yb);
+    } else if (cfg_.city) {
       const double half_w = 0.5 * cfg_.street_width;
       xa = -half_w - cfg_.margin;
       ya = -half_w - cfg_.margin;
@@ -439,17 +530,22 @@ class World {
     const double p1 = rng.uniform(0.0, two_pi), p2 = rng.uniform(0.0, two_pi),
                  p3 = rng.uniform(0.0, two_pi), beta = rng.uniform(0.0, two_pi);
     const double lam = cfg_.ground_wavelength, amp = cfg_.ground_amplitude;
+    const auto land = [&](double x, double y) {
+      double z = 0.0;
+      if (amp != 0.0) {
+        z = amp *
+            (0.6 * std::sin(two_pi * x / lam + p1) * std::sin(two_pi * y / (1.3 * lam) + p2) +
+             0.4 * std::sin(two_pi * (x * std::cos(beta) + y * std::sin(beta)) / (0.7 * lam) + p3));
+      }
+      return z;
+    };
+    if (cfg_.layout == Layout::highway) set_road_levels(land);
     std::vector<double> h(static_cast<std::size_t>(ngx + 1) * static_cast<std::size_t>(ngy + 1));
     for (int j = 0; j <= ngy; ++j) {
       for (int i = 0; i <= ngx; ++i) {
         const double x = xa + i * g, y = ya + j * g;
-        double z = 0.0;
-        if (amp != 0.0) {
-          z = amp *
-              (0.6 * std::sin(two_pi * x / lam + p1) * std::sin(two_pi * y / (1.3 * lam) + p2) +
-               0.4 *
-                   std::sin(two_pi * (x * std::cos(beta) + y * std::sin(beta)) / (0.7 * lam) + p3));
-        }
+        double z = land(x, y);
+        if (cfg_.layout == Layout::highway) z = road_profile(x, y, z);
         h[static_cast<std::size_t>(j) * static_cast<std::size_t>(ngx + 1) +
           static_cast<std::size_t>(i)] = z;
       }
@@ -764,8 +860,45 @@ class World {
     }
   }
 
+  // ---- highway and campus layouts (sim_world_highway.hpp, sim_world_campus.hpp) ----
+  void layout_bounds(double& xa, double& xb, double& ya, double& yb) const;
+  void build_road();
+  double road_profile(double x, double y, double land) const;
+  void build_highway();
+  template <class Land>
+  void set_road_levels(const Land& land);
+  void add_band(const PathSegment& g, double sa, double sb, const Band& band);
+  static Vec2d on_segment(const PathSegment& g, double s, double d);
+  void add_rails(std::size_t k);
+  void add_straight_features(std::size_t k, SplitMix64& rng);
+  void add_gantry(const PathSegment& g, double s, SplitMix64& rng);
+  void add_overpass(const PathSegment& g, double s);
+  void add_sign(const PathSegment& g, double s, int side);
+  void add_lamps(std::size_t k, SplitMix64& rng);
+  void add_highway_scenery(SplitMix64& rng, int chunk);
+  /// m beyond the route that the campus fills (buildings up to 45 m away, and their depth).
+  static constexpr double kCampusReach = 70.0;
+
+ public:
+  /// m, the longest tangent a walk's rounded corner of the campus route may have.
+  static constexpr double kCornerTangent = 3.5;
+
+ private:
+  void build_route();
+  bool try_route(SplitMix64& rng, int turns);
+  double route_clearance(double xa, double xb, double ya, double yb) const;
+  void build_campus();
+  void add_campus_buildings();
+  void add_walkway(std::size_t e, SplitMix64& rng);
+  void add_route_side(std::size_t e, SplitMix64& rng);
+  void add_bench(const Vec2d& c, const Vec2d& along, SplitMix64& rng);
+  bool place_if_clear(double xa, double xb, double ya, double yb, double clearance);
+
   WorldConfig cfg_;
   std::uint64_t seed_ = 0;
+  HighwayLayout highway_;
+  std::vector<Vec2d> route_;
+  std::vector<Box> footprints_;  ///< campus: what is placed so far (no overlaps)
   Ground ground_;
   std::vector<Box> boxes_;
   std::vector<Cylinder> cylinders_;
@@ -780,3 +913,6 @@ class World {
 };
 
 }  // namespace fastlo::sim
+
+#include "sim_world_campus.hpp"
+#include "sim_world_highway.hpp"

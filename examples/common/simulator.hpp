@@ -60,9 +60,109 @@
 
 #include <fastlo/core/lie.hpp>
 
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
 #include <vector>
 
 namespace fastlo::sim {
+
+/// What fastlo_simulate renders: a world and a path through it sized to the recording.
+struct ScenarioOptions {
+  std::string world = "city";  ///< city, highway or campus
+  std::string trajectory;      ///< empty: the world's own (city loop, highway, walk)
+  double speed = 0.0;          ///< m/s; 0: the trajectory's default (8, 25, 1.35)
+  std::size_t frames = 500;    ///< scans the path must last for
+  double period = 0.1;         ///< s per scan
+  std::uint64_t seed = 1;
+};
+
+struct Scenario {
+  World world;
+  Trajectory trajectory;
+  std::string kind;  ///< the trajectory: loop, straight, zigzag, highway or walk
+};
+
+namespace detail {
+
+inline Scenario city_scenario(const ScenarioOptions& o, const std::string& kind, double speed) {
+  // Size the city to the drive: the loop stays inside a 6 x 6 city, the open paths need room.
+  DriveOptions drive;
+  drive.speed = speed;
+  drive.corner_radius = street_corner_radius(speed);
+  const double drive_length = speed * o.period * static_cast<double>(o.frames + 1);
+  WorldConfig wc;
+  const double pitch = wc.block_size + wc.street_width;
+  if (kind == "straight") {
+    wc.blocks_x = static_cast<int>(std::ceil((drive_length + 20.0) / pitch)) + 1;
+    wc.blocks_y = 2;
+  } else if (kind == "zigzag") {
+    const int edges = static_cast<int>(std::ceil(drive_length / (pitch - drive.corner_radius)));
+    wc.blocks_x = wc.blocks_y = edges / 2 + 3;  // starts at crossing (1, 1)
+  }
+  World world(wc, o.seed);
+  Trajectory traj = kind == "loop" ? Trajectory::loop_up_to(world, drive_length, drive)
+                    : kind == "straight"
+                        ? Trajectory::straight(world, 0, 1, drive_length + 10.0, drive)
+                        : Trajectory::zigzag(world, 1, 1, drive_length + 10.0, drive);
+  return Scenario{std::move(world), std::move(traj), kind};
+}
+
+/// The road is as long as the drive plus 150 m behind the start and 300 m ahead of the end.
+inline Scenario highway_scenario(const ScenarioOptions& o, double speed) {
+  DriveOptions drive;
+  drive.speed = speed;
+  const double drive_length = speed * o.period * static_cast<double>(o.frames + 1);
+  World world(WorldConfig::highway(150.0 + drive_length + 300.0), o.seed);
+  Trajectory traj = Trajectory::highway(world, drive, -1, 150.0);
+  return Scenario{std::move(world), std::move(traj), "highway"};
+}
+
+/// The route is sized so that one lap, stops included, lasts the recording, and the walk's speed
+/// is fitted to end it exactly at the last scan; a recording too short for a route of 60 m
+/// walks part of one at the requested speed.
+inline Scenario campus_scenario(const ScenarioOptions& o, double speed) {
+  WalkOptions walk;
+  walk.speed = speed;
+  const double duration = o.period * static_cast<double>(o.frames);
+  const double stopped = walk.stops * (walk.stop_ramp + 0.5 * (walk.stop_hold_min + walk.stop_hold_max));
+  double route = speed * (duration - stopped);
+  const int corners = std::clamp(static_cast<int>(std::lround(route / 14.0)), 5, 12);
+  route += 0.5 * speed * corners;  // the rounded corners' shortcut, at ~0.5 s each
+  if (route >= 60.0) walk.duration = duration;
+  World world(WorldConfig::campus(std::max(route, 60.0)), o.seed);
+  Trajectory traj = Trajectory::walk(world, walk, o.seed);
+  return Scenario{std::move(world), std::move(traj), "walk"};
+}
+
+}  // namespace detail
+
+/// The scenario fastlo_simulate renders; std::invalid_argument (with a message for the command
+/// line) for a trajectory that the world has no path for, or a speed out of range.
+inline Scenario make_scenario(const ScenarioOptions& o) {
+  const std::string kind = !o.trajectory.empty() ? o.trajectory
+                           : o.world == "highway" ? "highway"
+                           : o.world == "campus"  ? "walk"
+                                                  : "loop";
+  const bool street = kind == "loop" || kind == "straight" || kind == "zigzag";
+  const auto fail = [&](const std::string& why) {
+    throw std::invalid_argument("--world " + o.world + " --trajectory " + kind + ": " + why);
+  };
+  if (o.world == "city" && !street)
+    fail("the city has the street paths loop, straight and zigzag");
+  if (o.world == "highway" && kind != "highway")
+    fail("the highway world drives its own road: use --trajectory highway (its default)");
+  if (o.world == "campus" && kind != "walk")
+    fail("the campus world is walked: use --trajectory walk (its default)");
+  if (o.world != "city" && o.world != "highway" && o.world != "campus") fail("unknown world");
+  const double speed = o.speed > 0.0 ? o.speed : kind == "walk" ? 1.35 : kind == "highway" ? 25.0 : 8.0;
+  if (kind == "walk" && (speed < 0.5 || speed > 2.5)) fail("a walk's --speed must be 0.5-2.5 m/s");
+  if (o.world == "highway") return detail::highway_scenario(o, speed);
+  if (o.world == "campus") return detail::campus_scenario(o, speed);
+  return detail::city_scenario(o, kind, speed);
+}
 
 /// Ground-truth poses of scans 0..n-1 (scan k starts at k * period) at offset seconds into
 /// each scan, in the world frame.
