@@ -221,4 +221,43 @@ TEST_CASE("sim: fastlo_simulate rejects bad arguments", "[sim][program]") {
   const fs::path root = fastlo_test::tmp_dir("sim_cli_bad");
   CHECK(run("--out \"" + (root / "x").string() + "\" --sensor vlp16", root / "x.log") != 0);
   CHECK(run("--frames 3", root / "y.log") != 0);  // --out is required
+  // A trajectory the world has no path for, or a walk at a run's speed: a clear message.
+  const std::string out = "--out \"" + (root / "z").string() + "\" --frames 2 ";
+  CHECK(run(out + "--world highway --trajectory zigzag", root / "z1.log") != 0);
+  CHECK(slurp(root / "z1.log").find("--trajectory highway") != std::string::npos);
+  CHECK(run(out + "--world campus --trajectory loop", root / "z2.log") != 0);
+  CHECK(slurp(root / "z2.log").find("--trajectory walk") != std::string::npos);
+  CHECK(run(out + "--trajectory walk", root / "z3.log") != 0);
+  CHECK(run(out + "--world campus --speed 4", root / "z4.log") != 0);
+  CHECK(slurp(root / "z4.log").find("0.5-2.5 m/s") != std::string::npos);
+  CHECK(run(out + "--world moon", root / "z5.log") != 0);
+}
+
+TEST_CASE("sim: fastlo_simulate drives the highway and walks the campus", "[sim][program]") {
+  SIM_REQUIRE_PROGRAM();
+  const fs::path root = fastlo_test::tmp_dir("sim_cli_worlds");
+  REQUIRE(run("--out \"" + (root / "h").string() +
+                  "\" --world highway --speed 30 --frames 3 --seed 2 --threads 2",
+              root / "h.log") == 0);
+  CHECK(slurp(root / "h.log").find("highway") != std::string::npos);
+  const auto hp = io::read_kitti_poses(root / "h" / "poses_lidar.txt");
+  REQUIRE(hp.size() == 3);
+  CHECK(hp[2].translation().x() == Approx(6.0).margin(1e-6));  // 30 m/s down the straight
+  CHECK(std::abs(hp[2].translation().y()) < 1e-6);
+  const auto scan = io::read_kitti_bin<PointXYZI>(root / "h" / "velodyne" / "000002.bin");
+  CHECK(scan.size() > 60000);
+  REQUIRE(run("--out \"" + (root / "c").string() +
+                  "\" --world campus --sensor mid360 --frames 3 --seed 2",
+              root / "c.log") == 0);
+  CHECK(slurp(root / "c.log").find("walk") != std::string::npos);
+  const auto tum = io::read_tum(root / "c" / "groundtruth.tum");
+  REQUIRE(tum.size() == 3);
+  CHECK(tum[2].pose.translation().norm() > 0.1);  // walking
+  CHECK(tum[2].pose.translation().norm() < 0.4);
+  const auto pts = io::read_ply<PointXYZIT>(root / "c" / "scans" / "000001.ply");
+  CHECK(pts.size() > 2000);
+  for (const auto& p : pts) {
+    REQUIRE(p.time >= 0.1 - 1e-12);
+    REQUIRE(p.time < 0.2);
+  }
 }

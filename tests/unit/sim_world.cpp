@@ -186,3 +186,157 @@ TEST_CASE("sim: the street grid is free where the vehicle drives", "[sim]") {
   REQUIRE(n > 1000);
   CHECK(bad == 0);
 }
+
+namespace {
+
+/// A point of the highway's road at arc length s (on its first straight: along x) and lateral
+/// offset d, at height z above the road surface.
+Vec3d on_road(const World& w, double s, double d, double z) {
+  Vec2d p;
+  double h;
+  w.highway().road.eval(s, p, h);
+  const Vec2d q = p + d * Vec2d(-std::sin(h), std::cos(h));
+  return Vec3d(q.x(), q.y(), w.highway().surface(s) + z);
+}
+
+}  // namespace
+
+TEST_CASE("sim: highway rays hit the guard rail, the median and the road", "[sim][highway]") {
+  const World w(WorldConfig::highway(1500.0), 3);
+  const HighwayLayout& hw = w.highway();
+  REQUIRE(hw.road.segments().size() >= 3);  // straight, curve, straight
+  REQUIRE(hw.road.segments()[0].curvature == 0.0);
+  REQUIRE(hw.road.segments()[1].curvature != 0.0);
+  const double lane = hw.lane_offset(std::min(1, hw.lanes - 1));
+  for (const double s : {160.0, 260.0, 420.0}) {
+    INFO("s " << s);
+    const Vec3d o = on_road(w, s, lane, 0.6);  // beam height (0.45-0.8 m)
+    Hit h;
+    // Right: the guard rail's beam face, 5 cm inside rail().
+    REQUIRE(w.raycast(o, -Vec3d::UnitY(), 100.0, h));
+    CHECK(h.t == Approx(hw.rail() - 0.05 + lane).margin(1e-9));
+    CHECK((h.normal - Vec3d::UnitY()).norm() < 1e-12);
+    // Left: the median barrier (0.25 m either side of the centre line).
+    REQUIRE(w.raycast(o, Vec3d::UnitY(), 100.0, h));
+    CHECK(h.t == Approx(-lane - 0.25).margin(1e-9));
+    // Down: the flat road surface, at the level the layout reports.
+    const Vec3d top = on_road(w, s, lane, 1.73);
+    REQUIRE(w.raycast(top, -Vec3d::UnitZ(), 100.0, h));
+    CHECK(h.t == Approx(1.73).margin(1e-9));
+    CHECK(w.ground_height(top.x(), top.y()) == Approx(hw.surface(s)).margin(1e-12));
+    // Beside it: the land falls away from the verge (embankment and ditch, >= 1 m below).
+    double lowest = 1e9;
+    for (double r = hw.edge() + 2.0; r < hw.edge() + 30.0; r += 0.5) {
+      const Vec3d q = on_road(w, s, -r, 0.0);
+      lowest = std::min(lowest, w.ground_height(q.x(), q.y()));
+    }
+    CHECK(lowest < hw.surface(s) - 1.0);
+  }
+}
+
+TEST_CASE("sim: highway gantries and overpasses span the road above the traffic",
+          "[sim][highway]") {
+  const World w(WorldConfig::highway(3000.0), 5);
+  const HighwayLayout& hw = w.highway();
+  // Every box high above the road that spans both carriageways is a gantry beam or a deck;
+  // a ray straight up from the lane under it hits its underside 5.3-6.6 m above the road
+  // (sign panels hang lower than beams).
+  int spans = 0;
+  const auto& first = hw.road.segments()[0];
+  for (const Box& b : w.boxes()) {
+    if (b.hi.x() > first.length || b.lo.y() > -hw.edge() || b.hi.y() < hw.edge()) continue;
+    const double s = 0.5 * (b.lo.x() + b.hi.x());
+    if (b.lo.z() < hw.surface(s) + 5.0) continue;
+    ++spans;
+    const Vec3d o = on_road(w, s, hw.lane_offset(0), 1.73);
+    Hit h;
+    REQUIRE(w.raycast(o, Vec3d::UnitZ(), 50.0, h));
+    CHECK(h.t + 1.73 > 5.29);
+    CHECK(h.t + 1.73 < 6.61);
+  }
+  CHECK(spans >= 1);
+  // Few buildings: the open land has little but trees far from the road.
+  int buildings = 0;
+  for (const Box& b : w.boxes())
+    if ((b.hi.x() - b.lo.x()) * (b.hi.y() - b.lo.y()) > 100.0 && b.hi.z() - b.lo.z() > 4.0 &&
+        hw.road.project(Vec2d(0.5 * (b.lo.x() + b.hi.x()), 0.5 * (b.lo.y() + b.hi.y())))
+                .distance > hw.rail() + 25.0)
+      ++buildings;
+  CHECK(buildings <= 8);
+}
+
+TEST_CASE("sim: highway and campus worlds are deterministic in the seed", "[sim]") {
+  for (const bool highway : {true, false}) {
+    INFO((highway ? "highway" : "campus"));
+    const WorldConfig cfg = highway ? WorldConfig::highway(1200.0) : WorldConfig::campus(80.0);
+    const World a(cfg, 21), b(cfg, 21), c(cfg, 22);
+    // Field by field: a Box has padding bytes.
+    const auto same = [](const World& u, const World& v) {
+      if (u.boxes().size() != v.boxes().size()) return false;
+      for (std::size_t k = 0; k < u.boxes().size(); ++k) {
+        const Box &p = u.boxes()[k], &q = v.boxes()[k];
+        if (p.lo != q.lo || p.hi != q.hi || p.reflectivity != q.reflectivity) return false;
+      }
+      return true;
+    };
+    CHECK(a.boxes().size() > 100);
+    CHECK(same(a, b));
+    CHECK_FALSE(same(a, c));
+    // The same scan from the same pose, bit for bit; the other world's differs.
+    const Vec3d o = highway ? on_road(a, 300.0, -4.0, 1.73)
+                            : Vec3d(0.5 * a.route()[1].x(), 0.0, a.ground_height(0.5 * a.route()[1].x(), 0.0) + 1.4);
+    SE3d T = SE3d::Identity();
+    T.translation() = o;
+    SpinningConfig sc;
+    sc.azimuth_steps = 360;
+    const Trajectory still = Trajectory::fixed(T);
+    const auto sa = render_spinning(a, still, 0.0, sc, 9, 0);
+    const auto sb = render_spinning(b, still, 0.0, sc, 9, 0);
+    T.translation().z() = o.z() - a.ground_height(o.x(), o.y()) + c.ground_height(o.x(), o.y());
+    const auto scn = render_spinning(c, Trajectory::fixed(T), 0.0, sc, 9, 0);
+    REQUIRE(sa.size() > 5000);
+    CHECK(sa.size() == sb.size());
+    CHECK(std::memcmp(sa.data(), sb.data(), sa.size() * sizeof(sa[0])) == 0);
+    CHECK((sa.size() != scn.size() ||
+           std::memcmp(sa.data(), scn.data(), sa.size() * sizeof(sa[0])) != 0));
+  }
+}
+
+TEST_CASE("sim: the campus has low buildings 4-45 m from its route, nothing on the path",
+          "[sim][campus]") {
+  const World w(WorldConfig::campus(100.0), 4);
+  const auto& r = w.route();
+  REQUIRE(r.size() >= 5);
+  double perimeter = 0.0;
+  for (std::size_t i = 0; i < r.size(); ++i) perimeter += (r[(i + 1) % r.size()] - r[i]).norm();
+  CHECK(perimeter == Approx(100.0).epsilon(1e-9));
+  const auto edge_distance = [&](double xa, double xb, double ya, double yb) {
+    double d = 1e9;
+    for (std::size_t i = 0; i < r.size(); ++i)
+      d = std::min(d, sim::detail::segment_rect_distance(r[i], r[(i + 1) % r.size()], xa, xb, ya, yb));
+    return d;
+  };
+  int buildings = 0, near = 0;
+  for (const Box& b : w.boxes()) {
+    const double area = (b.hi.x() - b.lo.x()) * (b.hi.y() - b.lo.y());
+    const double top = b.hi.z() - w.ground_height(0.5 * (b.lo.x() + b.hi.x()), 0.5 * (b.lo.y() + b.hi.y()));
+    if (area < 60.0 || top < 3.5) continue;  // not a building
+    ++buildings;
+    const double d = edge_distance(b.lo.x(), b.hi.x(), b.lo.y(), b.hi.y());
+    CHECK(d >= 4.0);
+    CHECK(d <= 45.0);
+    CHECK(top <= 16.0);
+    near += d < 20.0;
+  }
+  CHECK(buildings >= 6);
+  CHECK(near >= 2);
+  // Nothing within 1.2 m of the polygon's edges below the walkway roofs (2.8 m up), except the
+  // roofs' posts (1.6 m out).
+  for (const Box& b : w.boxes()) {
+    const double g = w.ground_height(0.5 * (b.lo.x() + b.hi.x()), 0.5 * (b.lo.y() + b.hi.y()));
+    if (b.lo.z() > g + 2.5) continue;
+    CHECK(edge_distance(b.lo.x(), b.hi.x(), b.lo.y(), b.hi.y()) > 1.2);
+  }
+  for (const Cylinder& c : w.cylinders())
+    CHECK(edge_distance(c.cx - c.radius, c.cx + c.radius, c.cy - c.radius, c.cy + c.radius) > 1.4);
+}
