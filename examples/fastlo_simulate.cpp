@@ -89,7 +89,8 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"city", "highway", "campus"}));
   app.add_option("--trajectory", kind,
                  "city: loop (default), straight or zigzag; highway: highway (the road, "
-                 "default); campus: walk (hand-held, once around, default)")
+                 "default); campus: walk (hand-held, once around, default); other "
+                 "combinations are rejected")
       ->check(CLI::IsMember({"loop", "straight", "zigzag", "highway", "walk"}));
   app.add_option("--speed", speed,
                  "mean speed, m/s (default 8 city, 25 highway, 1.35 walk; a walk 0.5-2.5, "
@@ -205,8 +206,9 @@ int main(int argc, char** argv) {
     std::printf(
         "fastlo_simulate: %zu frames (%s, %s %.1f m%s), %.0f points/scan, path %.1f m "
         "(%.2f laps), %.1f s\n",
-        frames, sensor.c_str(), scenario.kind.c_str(), traj.length(), traj.closed() ? ", closed" : "",
-        total / static_cast<double>(frames), path, path / traj.length(), secs);
+        frames, sensor.c_str(), scenario.kind.c_str(), traj.length(),
+        traj.closed() ? ", closed" : "", total / static_cast<double>(frames), path,
+        path / traj.length(), secs);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "fastlo_simulate: %s\n", e.what());
     return 1;

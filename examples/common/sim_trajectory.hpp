@@ -53,15 +53,15 @@ struct WalkOptions {
   double sensor_height = 1.4;     ///< m above the ground, hand-held
   double turn_time_min = 2.0;     ///< s per corner at the mean speed (the radius follows)
   double turn_time_max = 3.0;
-  int stops = 2;                   ///< short stops per lap, evenly spread
-  double stop_ramp = 1.0;          ///< s to slow down from walking to standing (and back)
-  double stop_hold_min = 1.5;      ///< s standing
+  int stops = 2;               ///< short stops per lap, evenly spread
+  double stop_ramp = 1.0;      ///< s to slow down from walking to standing (and back)
+  double stop_hold_min = 1.5;  ///< s standing
   double stop_hold_max = 2.5;
-  double swing_rate_deg = 90.0;    ///< peak yaw rate of a look-around (deg/s)
-  double swing_every = 3.0;        ///< s, mean pause between look-arounds (never in a turn)
-  double bob_amplitude = 0.025;    ///< m, vertical, per step
-  double bob_frequency = 1.85;     ///< Hz, steps
-  double wobble_deg = 2.0;         ///< peak roll and pitch of the hand (deg)
+  double swing_rate_deg = 90.0;  ///< peak yaw rate of a look-around (deg/s)
+  double swing_every = 3.0;      ///< s, mean pause between look-arounds (never in a turn)
+  double bob_amplitude = 0.025;  ///< m, vertical, per step
+  double bob_frequency = 1.85;   ///< Hz, steps
+  double wobble_deg = 2.0;       ///< peak roll and pitch of the hand (deg)
 };
 
 /// A carried sensor's motion on top of its path, closed-form in t: stops (the walker's clock
@@ -273,15 +273,15 @@ class Trajectory {
       throw std::invalid_argument("sim_trajectory.hpp: the highway has " +
                                   std::to_string(hw.lanes) + " lanes each way");
     if (!(start >= 0.0) || start >= hw.road.segments().front().length)
-      throw std::invalid_argument("sim_trajectory.hpp: highway start must be on the first straight");
+      throw std::invalid_argument(
+          "sim_trajectory.hpp: highway start must be on the first straight");
     return along(world, hw.road.offset(hw.lane_offset(lane)).after(start), opt);
   }
 
   /// A hand-held walk once around the campus world's route (closed: it ends where it starts),
   /// with corners of 2-3 s, smooth speed changes, short stops, look-around swings, step bob and
   /// hand wobble (WalkOptions); everything random comes from `seed`.
-  static Trajectory walk(const World& world, const WalkOptions& opt = {},
-                         std::uint64_t seed = 1) {
+  static Trajectory walk(const World& world, const WalkOptions& opt = {}, std::uint64_t seed = 1) {
     const std::vector<Vec2d>& wp = world.route();
     if (wp.size() < 3)
       throw std::invalid_argument("sim_trajectory.hpp: walk() needs a campus world's route");
@@ -325,7 +325,8 @@ class Trajectory {
     t.body_ = walk_body(opt, rng, t.duration_);
     for (std::size_t k = 0; k < stops.size(); ++k) {  // evenly spread, a little jitter
       const double mid = t.duration_ * (k + 1.0) / (stops.size() + 1.0);
-      stops[k].t0 = mid - stops[k].ramp - 0.5 * stops[k].hold + rng.uniform(-0.03, 0.03) * t.duration_;
+      stops[k].t0 =
+          mid - stops[k].ramp - 0.5 * stops[k].hold + rng.uniform(-0.03, 0.03) * t.duration_;
     }
     t.body_.stops = stops;
     t.body_.swings = t.place_swings(opt, rng);
@@ -475,7 +476,8 @@ class Trajectory {
     constexpr double deg = 3.14159265358979323846 / 180.0;
     std::vector<std::pair<double, double>> corners;
     for (const PathSegment& g : path_.segments())
-      if (g.curvature != 0.0) corners.emplace_back(time_at(g.s0) - 0.3, time_at(g.s0 + g.length) + 0.3);
+      if (g.curvature != 0.0)
+        corners.emplace_back(time_at(g.s0) - 0.3, time_at(g.s0 + g.length) + 0.3);
     std::vector<BodyMotion::Swing> out;
     double t = rng.uniform(1.0, 3.0);
     while (t < duration_) {
@@ -505,10 +507,12 @@ class Trajectory {
     const double yaw = heading + body_.yaw(t);
     const double roll = body_.roll(t), pitch = body_.pitch(t);
     SE3d T = SE3d::Identity();
-    T.linear() = (Eigen::AngleAxisd(yaw, Vec3d::UnitZ()) *
-                  Eigen::AngleAxisd(pitch, Vec3d::UnitY()) * Eigen::AngleAxisd(roll, Vec3d::UnitX()))
-                     .toRotationMatrix();
-    T.translation() = Vec3d(p.x(), p.y(), ground_.height(p.x(), p.y()) + body_.height + body_.bob(t));
+    T.linear() =
+        (Eigen::AngleAxisd(yaw, Vec3d::UnitZ()) * Eigen::AngleAxisd(pitch, Vec3d::UnitY()) *
+         Eigen::AngleAxisd(roll, Vec3d::UnitX()))
+            .toRotationMatrix();
+    T.translation() =
+        Vec3d(p.x(), p.y(), ground_.height(p.x(), p.y()) + body_.height + body_.bob(t));
     return T;
   }
 

@@ -324,8 +324,8 @@ struct WorldConfig {
 /// edge() + 2, then the embankment (1:2) down to the land, a ditch, and the land.
 struct HighwayLayout {
   Path road;
-  int lanes = 3;                  ///< per carriageway
-  std::vector<double> level;      ///< road surface height at each segment's start and end
+  int lanes = 3;              ///< per carriageway
+  std::vector<double> level;  ///< road surface height at each segment's start and end
   static constexpr double kLaneWidth = 3.5;
   static constexpr double kInner = 1.3;  ///< m from the centre line to lane 0's inner edge
 

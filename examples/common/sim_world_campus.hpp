@@ -54,10 +54,11 @@ inline bool segment_hits_rect(const Vec2d& a, const Vec2d& b, double xa, double 
   return t0 <= t1;
 }
 
-inline double segment_rect_distance(const Vec2d& a, const Vec2d& b, double xa, double xb,
-                                    double ya, double yb) {
+inline double segment_rect_distance(const Vec2d& a, const Vec2d& b, double xa, double xb, double ya,
+                                    double yb) {
   if (segment_hits_rect(a, b, xa, xb, ya, yb)) return 0.0;
-  double d = std::min(point_rect_distance(a, xa, xb, ya, yb), point_rect_distance(b, xa, xb, ya, yb));
+  double d =
+      std::min(point_rect_distance(a, xa, xb, ya, yb), point_rect_distance(b, xa, xb, ya, yb));
   for (const Vec2d& c : {Vec2d(xa, ya), Vec2d(xb, ya), Vec2d(xa, yb), Vec2d(xb, yb)})
     d = std::min(d, point_segment_distance(c, a, b));
   return d;
@@ -98,7 +99,8 @@ inline bool World::try_route(SplitMix64& rng, int n) {
   std::sort(order.begin(), order.end(), [&](int a, int b) { return key[a] < key[b]; });
   double sum_l = 0.0, sum_r = 0.0;
   for (int i = 0; i < n; ++i) {
-    const bool right = std::find(order.begin(), order.begin() + n_right, i) != order.begin() + n_right;
+    const bool right =
+        std::find(order.begin(), order.begin() + n_right, i) != order.begin() + n_right;
     turn[i] = (right ? -1.0 : 1.0) * rng.uniform(50.0, 110.0);
     (right ? sum_r : sum_l) += std::abs(turn[i]);
   }
@@ -306,11 +308,11 @@ inline void World::add_bench(const Vec2d& c, const Vec2d& along, SplitMix64& rng
                              : Box{Vec3d(xb - t, ya, 0), Vec3d(xb, yb, 0)};
   const Box back_b = along_x ? Box{Vec3d(xa, ya, 0), Vec3d(xb, ya + t, 0)}
                              : Box{Vec3d(xa, ya, 0), Vec3d(xa + t, yb, 0)};
-  const Box& back = route_clearance(back_a.lo.x(), back_a.hi.x(), back_a.lo.y(), back_a.hi.y()) >
-                            route_clearance(back_b.lo.x(), back_b.hi.x(), back_b.lo.y(),
-                                            back_b.hi.y())
-                        ? back_a
-                        : back_b;
+  const Box& back =
+      route_clearance(back_a.lo.x(), back_a.hi.x(), back_a.lo.y(), back_a.hi.y()) >
+              route_clearance(back_b.lo.x(), back_b.hi.x(), back_b.lo.y(), back_b.hi.y())
+          ? back_a
+          : back_b;
   add_standing_box(back.lo.x(), back.hi.x(), back.lo.y(), back.hi.y(), 0.9, refl);
 }
 

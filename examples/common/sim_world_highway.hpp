@@ -180,8 +180,8 @@ inline void World::add_gantry(const PathSegment& g, double s, SplitMix64& rng) {
   const double w = highway_.rail() + 1.0;
   const double road = HighwayLayout::kInner + HighwayLayout::kLaneWidth * highway_.lanes;
   for (const double side : {-1.0, 1.0})
-    add_band(g, s - 0.3, s + 0.3, Band{side * w - 0.3, side * w + 0.3, 0.0, 7.6, 0.45f, 0.05,
-                                       1e9, true});
+    add_band(g, s - 0.3, s + 0.3,
+             Band{side * w - 0.3, side * w + 0.3, 0.0, 7.6, 0.45f, 0.05, 1e9, true});
   add_band(g, s - 0.4, s + 0.4, Band{-w - 0.3, w + 0.3, 6.6, 7.6, 0.45f, 0.05, 1e9, false});
   const double split = rng.uniform(0.4, 0.6);
   const double a = HighwayLayout::kInner, m = a + split * (road - a);

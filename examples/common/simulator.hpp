@@ -6,33 +6,62 @@
 ///
 /// API (details in the headers it includes):
 ///
-///   sim_world.hpp
+///   sim_path.hpp
+///     struct PathSegment { start, heading, length, curvature, s0 };
+///     class Path {                          // lines and arcs, heading continuous
+///       void add(start, heading, length, curvature); void extend(length, curvature);
+///       void eval(double s, Vec2d& p, double& heading) const;  // exact, any s
+///       Path offset(double lateral) const;  // a lane: sideways, arcs re-radiused
+///       Path after(double s) const;
+///       PathProjection project(const Vec2d&) const;  // nearest s, lateral, distance
+///     };
+///   sim_world.hpp (layouts in sim_world_highway.hpp, sim_world_campus.hpp)
+///     enum class Layout { city, highway, campus };
 ///     struct WorldConfig { blocks_x, blocks_y, block_size, street_width, margin,
 ///                          ground_amplitude, ground_wavelength, ground_cell, grid_cell, city,
 ///                          park_fraction, pole_spacing, car_density, tree_probability, clutter,
-///                          clutter_density, extra_boxes, extra_cylinders, extra_spheres;
-///                          static WorldConfig ground_only(double half_size); };
+///                          clutter_density, layout, highway_length, route_length,
+///                          extra_boxes, extra_cylinders, extra_spheres;
+///                          static WorldConfig ground_only(double half_size);
+///                          static WorldConfig highway(double length);       // road length, m
+///                          static WorldConfig campus(double route_length); };  // route, m
+///     struct HighwayLayout { road, lanes, level; lane_offset(lane), edge(), rail(),
+///                            surface(s) };  // cross-section and road height
 ///     class World {
 ///       World(const WorldConfig&, std::uint64_t seed);
 ///       bool raycast(const Vec3d& o, const Vec3d& dir_unit, double max_range, double& t) const;
 ///       bool raycast(const Vec3d& o, const Vec3d& dir_unit, double max_range, Hit& h) const;
 ///       double ground_height(double x, double y) const;
 ///       Vec2d crossing(int i, int j) const;   // street crossing centre (i P, j P)
+///       const HighwayLayout& highway() const;     // Layout::highway
+///       const std::vector<Vec2d>& route() const;  // Layout::campus: closed polygon, CCW
 ///       double street_pitch() const; boxes(), cylinders(), spheres(), ground(), bounds...
 ///     };
 ///   sim_trajectory.hpp
 ///     struct DriveOptions { speed, speed_variation, variation_cycles, sensor_height,
 ///                           wheelbase, track, corner_radius };
+///     double street_corner_radius(double speed);   // 12 m up to 12 m/s, then up to 20 m
+///     struct WalkOptions { speed = 1.35, speed_variation, duration, sensor_height = 1.4,
+///                          turn_time_min/max, stops, stop_ramp, stop_hold_min/max,
+///                          swing_rate_deg, swing_every, bob_amplitude, bob_frequency,
+///                          wobble_deg };
+///     struct BodyMotion { stops, swings, waves; paused(t), moving(t), yaw(t), roll(t),
+///                         pitch(t), bob(t) };  // a carried sensor's motion on its path
 ///     class Trajectory {
 ///       SE3d pose(double t) const;            // T_world_sensor, exact, any t
-///       double duration() const;              // one lap (closed) / end (open), s
+///       double duration() const;              // one lap (closed, stops included) / end, s
 ///       double length() const;                // nominal 2-D length, m
+///       double arc_length(double t) const;
 ///       static Trajectory loop(world, bi, bj, nbx, nby, opt);  // CCW rectangle, closed
 ///       static Trajectory loop_up_to(world, max_length, opt);  // largest centred loop
 ///       static double loop_length(world, nbx, nby, opt);
 ///       static Trajectory straight(world, i, j, length, opt);
 ///       static Trajectory zigzag(world, i, j, length, opt);    // staircase, alternating turns
+///       static Trajectory highway(world, opt, lane = -1, start = 150);  // along a lane
+///       static Trajectory walk(world, WalkOptions, seed);      // hand-held, around route()
 ///       static Trajectory from_waypoints(world, waypoints, closed, opt);
+///       static Trajectory from_waypoints(world, waypoints, closed, radii, opt);
+///       static Trajectory along(world, path, opt);
 ///       static Trajectory fixed(const SE3d&);
 ///     };
 ///   sim_sensors.hpp
@@ -53,6 +82,13 @@
 /// poses refer to it), and t_k when it is not (every ray is cast from pose(t_k)). scan_poses()
 /// takes that offset.
 /// relative_to_first() gives poses with the first scan's sensor frame as world (pose 0 = I).
+///
+///   simulator.hpp
+///     struct ScenarioOptions { world, trajectory, speed, frames, period, seed };
+///     Scenario make_scenario(const ScenarioOptions&);  // {world, trajectory, kind}: what
+///         // fastlo_simulate renders, sized to the recording; throws for a trajectory the
+///         // world has no path for (city: loop|straight|zigzag, highway: highway,
+///         // campus: walk)
 #include "sim_rng.hpp"
 #include "sim_sensors.hpp"
 #include "sim_trajectory.hpp"
@@ -127,7 +163,8 @@ inline Scenario campus_scenario(const ScenarioOptions& o, double speed) {
   WalkOptions walk;
   walk.speed = speed;
   const double duration = o.period * static_cast<double>(o.frames);
-  const double stopped = walk.stops * (walk.stop_ramp + 0.5 * (walk.stop_hold_min + walk.stop_hold_max));
+  const double stopped =
+      walk.stops * (walk.stop_ramp + 0.5 * (walk.stop_hold_min + walk.stop_hold_max));
   double route = speed * (duration - stopped);
   const int corners = std::clamp(static_cast<int>(std::lround(route / 14.0)), 5, 12);
   route += 0.5 * speed * corners;  // the rounded corners' shortcut, at ~0.5 s each
@@ -142,7 +179,7 @@ inline Scenario campus_scenario(const ScenarioOptions& o, double speed) {
 /// The scenario fastlo_simulate renders; std::invalid_argument (with a message for the command
 /// line) for a trajectory that the world has no path for, or a speed out of range.
 inline Scenario make_scenario(const ScenarioOptions& o) {
-  const std::string kind = !o.trajectory.empty() ? o.trajectory
+  const std::string kind = !o.trajectory.empty()  ? o.trajectory
                            : o.world == "highway" ? "highway"
                            : o.world == "campus"  ? "walk"
                                                   : "loop";
@@ -150,14 +187,16 @@ inline Scenario make_scenario(const ScenarioOptions& o) {
   const auto fail = [&](const std::string& why) {
     throw std::invalid_argument("--world " + o.world + " --trajectory " + kind + ": " + why);
   };
-  if (o.world == "city" && !street)
-    fail("the city has the street paths loop, straight and zigzag");
+  if (o.world == "city" && !street) fail("the city has the street paths loop, straight and zigzag");
   if (o.world == "highway" && kind != "highway")
     fail("the highway world drives its own road: use --trajectory highway (its default)");
   if (o.world == "campus" && kind != "walk")
     fail("the campus world is walked: use --trajectory walk (its default)");
   if (o.world != "city" && o.world != "highway" && o.world != "campus") fail("unknown world");
-  const double speed = o.speed > 0.0 ? o.speed : kind == "walk" ? 1.35 : kind == "highway" ? 25.0 : 8.0;
+  const double speed = o.speed > 0.0       ? o.speed
+                       : kind == "walk"    ? 1.35
+                       : kind == "highway" ? 25.0
+                                           : 8.0;
   if (kind == "walk" && (speed < 0.5 || speed > 2.5)) fail("a walk's --speed must be 0.5-2.5 m/s");
   if (o.world == "highway") return detail::highway_scenario(o, speed);
   if (o.world == "campus") return detail::campus_scenario(o, speed);

@@ -278,8 +278,8 @@ TEST_CASE("sim: a hand-held walk around the campus", "[sim][campus]") {
     CHECK(max_pitch <= 3.0 * deg);
     CHECK(min_h >= 1.3);
     CHECK(max_h <= 1.5);
-    CHECK(far > 15.0);                                                  // a real walk ...
-    CHECK((tr.pose(59.95).translation() - home).norm() < 0.2);          // ... home at the end
+    CHECK(far > 15.0);                                          // a real walk ...
+    CHECK((tr.pose(59.95).translation() - home).norm() < 0.2);  // ... home at the end
     CHECK((tr.pose(tr.duration()).translation() - home).norm() < 1e-9);
     CHECK(near == 0);  // nothing within 1 m at knee or chest height
     // Corners: 50-110 deg each, over 2-3 s at the mean speed (the speed varies by 17 %).

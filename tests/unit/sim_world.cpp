@@ -259,8 +259,8 @@ TEST_CASE("sim: highway gantries and overpasses span the road above the traffic"
   int buildings = 0;
   for (const Box& b : w.boxes())
     if ((b.hi.x() - b.lo.x()) * (b.hi.y() - b.lo.y()) > 100.0 && b.hi.z() - b.lo.z() > 4.0 &&
-        hw.road.project(Vec2d(0.5 * (b.lo.x() + b.hi.x()), 0.5 * (b.lo.y() + b.hi.y())))
-                .distance > hw.rail() + 25.0)
+        hw.road.project(Vec2d(0.5 * (b.lo.x() + b.hi.x()), 0.5 * (b.lo.y() + b.hi.y()))).distance >
+            hw.rail() + 25.0)
       ++buildings;
   CHECK(buildings <= 8);
 }
@@ -284,7 +284,8 @@ TEST_CASE("sim: highway and campus worlds are deterministic in the seed", "[sim]
     CHECK_FALSE(same(a, c));
     // The same scan from the same pose, bit for bit; the other world's differs.
     const Vec3d o = highway ? on_road(a, 300.0, -4.0, 1.73)
-                            : Vec3d(0.5 * a.route()[1].x(), 0.0, a.ground_height(0.5 * a.route()[1].x(), 0.0) + 1.4);
+                            : Vec3d(0.5 * a.route()[1].x(), 0.0,
+                                    a.ground_height(0.5 * a.route()[1].x(), 0.0) + 1.4);
     SE3d T = SE3d::Identity();
     T.translation() = o;
     SpinningConfig sc;
@@ -313,13 +314,15 @@ TEST_CASE("sim: the campus has low buildings 4-45 m from its route, nothing on t
   const auto edge_distance = [&](double xa, double xb, double ya, double yb) {
     double d = 1e9;
     for (std::size_t i = 0; i < r.size(); ++i)
-      d = std::min(d, sim::detail::segment_rect_distance(r[i], r[(i + 1) % r.size()], xa, xb, ya, yb));
+      d = std::min(d,
+                   sim::detail::segment_rect_distance(r[i], r[(i + 1) % r.size()], xa, xb, ya, yb));
     return d;
   };
   int buildings = 0, near = 0;
   for (const Box& b : w.boxes()) {
     const double area = (b.hi.x() - b.lo.x()) * (b.hi.y() - b.lo.y());
-    const double top = b.hi.z() - w.ground_height(0.5 * (b.lo.x() + b.hi.x()), 0.5 * (b.lo.y() + b.hi.y()));
+    const double top =
+        b.hi.z() - w.ground_height(0.5 * (b.lo.x() + b.hi.x()), 0.5 * (b.lo.y() + b.hi.y()));
     if (area < 60.0 || top < 3.5) continue;  // not a building
     ++buildings;
     const double d = edge_distance(b.lo.x(), b.hi.x(), b.lo.y(), b.hi.y());
