@@ -12,3 +12,6 @@ foreach(src IN LISTS _srcs)
     FASTLO_DEFAULT_DATA_DIR="${FASTLO_DEFAULT_DATA_DIR}")
   fastlo_private_flags(bench_${stem})
 endforeach()
+# bench_regimes runs the programs' configuration (examples/common/config_yaml.hpp).
+find_package(yaml-cpp REQUIRED)
+target_link_libraries(bench_regimes PRIVATE yaml-cpp)

@@ -35,6 +35,7 @@
 //   frames=N median_ms=X p99_ms=Y fps=Z      per frame: preprocess + register + map update
 //   with_io: median_ms=X p99_ms=Y fps=Z      the same plus reading the .bin
 //   status: first_frame=.. tracked=.. degenerate=.. prediction_only=.. too_few_points=..
+//           recovered=.. unreliable=..
 //   loops: accepted=N keyframes=K verified=V verify_median_ms=X    (only with loop closure on)
 // fps is throughput (frames / summed time); loop-closure work counts in with_io only. N is the
 // number of loops the verification accepted (the pose graph may still down-weight some: see the

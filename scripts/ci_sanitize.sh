@@ -11,7 +11,7 @@
 #   FASTLO_ASAN_PROGRAMS=off scripts/ci_sanitize.sh  leave out the example programs and the five
 #                                                   tests that drive them (programs_*,
 #                                                   eval_program, sim_simulate_cli): ~6 min less
-#   FASTLO_ASAN_REPEATS=on scripts/ci_sanitize.sh   also run the six long drives that repeat
+#   FASTLO_ASAN_REPEATS=on scripts/ci_sanitize.sh   also run the long drives that repeat
 #                                                   code another test already runs (see below)
 #
 # Every test target is built and run, and so are the example programs the program tests drive
@@ -96,6 +96,9 @@ repeats='slam_loop:slam: two runs give identical optimised trajectories'
 repeats="$repeats|odometry_sim:simulated loop drive: drift under 0.5 % of distance - Combos - [0134]\$"
 repeats="$repeats|programs_kitti:fastlo_kitti --loop-closure on a simulated drive"
 repeats="$repeats|registration_policies:the covariance estimate predicts the spread"
+# The regime matrix drives the same odometry code as odometry_sim's drives, for minutes a case
+# under the sanitizers.
+repeats="$repeats|regimes:"
 alt=""
 if [ -n "$program_tests" ]; then
   names=$(echo $program_tests | sed 's/ /|/g')

@@ -12,7 +12,7 @@ target_compile_features(fastlo_catch_main PUBLIC cxx_std_17)
 # sanitizers) get a ctest COST so that `ctest -j` starts them first instead of leaving one of
 # them to run alone at the end (a clean build has no timing history for ctest to go by).
 # Longest first:
-set(FASTLO_LONG_TESTS slam_loop odometry_sim registration_policies hard_inputs loop_detector
+set(FASTLO_LONG_TESTS regimes slam_loop odometry_sim registration_policies hard_inputs loop_detector
     loop_descriptor_adapter programs_kitti)
 
 # One executable per file in unit/ and integration/, so each can be built on its own:

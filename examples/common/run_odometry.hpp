@@ -259,6 +259,7 @@ RunFn<Point> select_run(MapKind map, KernelKind kern) {
 ///                                               loop closure on, its work in Slam::process;
 ///                                               not the pipeline's construction)
 ///   status: first_frame=.. tracked=.. degenerate=.. prediction_only=.. too_few_points=..
+///           recovered=.. unreliable=..
 /// and, only with loop closure on (nothing is printed for it when off):
 ///   loops: accepted=N keyframes=K verified=V verify_median_ms=X
 /// (V keyframes verified at least one candidate; X is the median of their verification time).
@@ -280,10 +281,10 @@ inline void print_summary(std::FILE* out, const std::vector<FrameRecord>& frames
                frames.empty() ? 0.0 : a.median_ms, frames.empty() ? 0.0 : a.p99_ms, fps(total));
   std::fprintf(out, "with_io: median_ms=%.3f p99_ms=%.3f fps=%.1f\n",
                frames.empty() ? 0.0 : b.median_ms, frames.empty() ? 0.0 : b.p99_ms, fps(io));
-  std::size_t count[5] = {0, 0, 0, 0, 0};
+  std::size_t count[kFrameStatusCount] = {};
   for (const FrameRecord& f : frames) ++count[static_cast<int>(f.status)];
   std::fprintf(out, "status:");
-  for (int s = 0; s < 5; ++s)
+  for (int s = 0; s < kFrameStatusCount; ++s)
     std::fprintf(out, " %s=%zu", to_string(static_cast<FrameStatus>(s)), count[s]);
   std::fprintf(out, "\n");
   if (loops.enabled)

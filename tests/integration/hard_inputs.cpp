@@ -405,6 +405,7 @@ TEMPLATE_TEST_CASE("hard input: sudden 2 m jump of the sensor between frames",
   Scanner sc(box_world());
   Odo<TestType> odo(config_for<TestType>());
   int tracked_wrong = 0, lost_after = 0;
+  FrameStatus jump_status = FrameStatus::kTracked;
   std::ostringstream log;
   for (int k = 0; k < 12; ++k) {
     const FrameResult r = odo.process(sc.scan(pose(k)));
@@ -418,7 +419,8 @@ TEMPLATE_TEST_CASE("hard input: sudden 2 m jump of the sensor between frames",
         << (r.retried ? " retried" : "") << " inliers " << r.registration.inlier_ratio() << " err "
         << e;
     REQUIRE(finite(r));
-    const bool accepted = r.status == FrameStatus::kTracked || r.status == FrameStatus::kDegenerate;
+    const bool accepted = trusted(r.status);
+    if (k == 6) jump_status = r.status;
     if (accepted && e > 0.05) ++tracked_wrong;
     if (k >= 8 && e > 0.05) ++lost_after;
   }
@@ -426,6 +428,8 @@ TEMPLATE_TEST_CASE("hard input: sudden 2 m jump of the sensor between frames",
   INFO("jump of 2 m at frame 6:" << log.str());
   CHECK(tracked_wrong == 0);
   CHECK(lost_after == 0);
+  // The jump frame says what happened: never plain "tracked".
+  CHECK(jump_status != FrameStatus::kTracked);
 }
 
 namespace {
@@ -796,4 +800,31 @@ TEMPLATE_TEST_CASE("hard input: 30 % of the source voxels move against the scene
   CHECK(not_tracked == 0);
   CHECK(max_e < 0.05);
   CHECK(max_ed < 0.2);
+}
+
+TEMPLATE_TEST_CASE("hard input: a scan of another place is not reported tracked, and the drive "
+                   "goes on",
+                   "[odometry][hard]", FASTLO_MAPS) {
+  // Frame 6 is a scan of a corridor, not of the box world the drive is in (a swapped file, a
+  // sensor on another vehicle): whatever its registration finds, it fails the plausibility
+  // checks against the recent frames. It must not be reported as a trusted pose, must not
+  // enter the map, and the frames after it track as if it had not been there.
+  Scanner boxes(box_world()), elsewhere(corridor_world());
+  Odo<TestType> odo(config_for<TestType>());
+  std::ostringstream log;
+  for (int k = 0; k < 12; ++k) {
+    const FrameResult r = odo.process(k == 6 ? elsewhere.scan(drive(k)) : boxes.scan(drive(k)));
+    REQUIRE(finite(r));
+    const double e = trans_err(r.pose, rel(drive(0), drive(k)));
+    log << "\n  frame " << k << " " << to_string(r.status) << " inliers "
+        << r.registration.inlier_ratio() << " err " << e;
+    INFO("a corridor scan at frame 6:" << log.str());
+    if (k == 6) {
+      CHECK_FALSE(trusted(r.status));
+      CHECK_FALSE(r.keyframe);
+    } else if (k > 0) {
+      CHECK(trusted(r.status));
+      CHECK(e < 0.02);
+    }
+  }
 }

@@ -102,7 +102,8 @@ TEMPLATE_LIST_TEST_CASE("simulated loop drive: drift under 0.5 % of distance", "
   const double drift = drift_percent(gt, est);
   const double end_err = (est.back().translation() - gt.back().translation()).norm();
   std::size_t tracked = 0;
-  for (const auto& r : res) tracked += r.status == FrameStatus::kTracked ? 1 : 0;
+  for (const auto& r : res)
+    tracked += r.status == FrameStatus::kTracked || r.status == FrameStatus::kRecovered ? 1 : 0;
   INFO("frames " << frames << " drift " << drift << " % end error " << end_err << " m tracked "
                  << tracked);
   CHECK(drift < 0.5);

@@ -46,7 +46,8 @@ void check_summary(const std::string& out, int frames) {
                       " median_ms=[0-9.]+ p99_ms=[0-9.]+ fps=[0-9.]+\\n");
   const std::regex l2("\\nwith_io: median_ms=[0-9.]+ p99_ms=[0-9.]+ fps=[0-9.]+\\n");
   const std::regex l3("\\nstatus: first_frame=[01] tracked=[0-9]+ degenerate=[0-9]+ "
-                      "prediction_only=[0-9]+ too_few_points=[0-9]+\\n");
+                      "prediction_only=[0-9]+ too_few_points=[0-9]+ recovered=[0-9]+ "
+                      "unreliable=[0-9]+\\n");
   CHECK(std::regex_search(out, l1));
   CHECK(std::regex_search(out, l2));
   CHECK(std::regex_search(out, l3));

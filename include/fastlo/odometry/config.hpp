@@ -88,6 +88,15 @@ struct PipelineConfig {
   /// the sensor's x axis (a vehicle already moving when the odometry starts); 0 disables.
   double bootstrap_reach = 4.0;
   double bootstrap_step = 1.0;
+  /// A registration this far (metres, degrees) from a prediction made with a velocity is
+  /// reported FrameStatus::kRecovered, not kTracked: the motion was not the predicted one.
+  double surprise_distance = 0.5;
+  double surprise_angle_deg = 5.0;
+  /// A registration that fails the plausibility checks (its inlier share collapsed, or its
+  /// residuals jumped, against the recent frames') is still trusted when it lies within this
+  /// of the prediction (metres, degrees): data and motion model agree, the scene changed.
+  double agree_distance = 0.1;
+  double agree_angle_deg = 1.0;
   RegistrationConfig registration{};
 };
 

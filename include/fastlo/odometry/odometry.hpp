@@ -49,8 +49,27 @@ enum class FrameStatus {
   kTracked,         ///< registered to the map
   kDegenerate,      ///< registered, but some direction was unconstrained and kept at prediction
   kPredictionOnly,  ///< registration failed or was rejected; pose = constant-velocity prediction
-  kTooFewPoints     ///< too few valid points to register; pose = prediction, map untouched
+  kTooFewPoints,    ///< too few valid points to register; pose = prediction, map untouched
+  /// Registered, but not where the prediction said: a retry or bootstrap guess won (the
+  /// prediction was further off than the correspondences reach), or the registration lies
+  /// more than PipelineConfig::surprise_distance / surprise_angle_deg from the prediction.
+  kRecovered,
+  /// Registered, but the result fails the plausibility checks even after the retries (its
+  /// inlier share collapsed, or its residuals jumped, against the recent frames'): the pose is
+  /// the constant-velocity prediction (the registration's is in FrameResult::registration).
+  /// The frame does not update the map or the velocity, and the next frame is scouted as a
+  /// start is (docs/robustness.md, "Plausibility").
+  kUnreliable
 };
+
+/// Number of FrameStatus values (for tables of counts).
+inline constexpr int kFrameStatusCount = 7;
+
+/// Whether a frame's pose is a registration the odometry trusts: tracked, recovered or
+/// degenerate (its constrained directions are).
+inline bool trusted(FrameStatus s) {
+  return s == FrameStatus::kTracked || s == FrameStatus::kRecovered || s == FrameStatus::kDegenerate;
+}
 
 inline const char* to_string(FrameStatus s) {
   switch (s) {
@@ -59,6 +78,8 @@ inline const char* to_string(FrameStatus s) {
     case FrameStatus::kDegenerate: return "degenerate";
     case FrameStatus::kPredictionOnly: return "prediction_only";
     case FrameStatus::kTooFewPoints: return "too_few_points";
+    case FrameStatus::kRecovered: return "recovered";
+    case FrameStatus::kUnreliable: return "unreliable";
   }
   return "unknown";
 }
@@ -74,7 +95,8 @@ struct FrameResult {
   std::size_t index = 0;
   /// T_world_sensor at the sweep's reference time: the middle of its time span.
   SE3d pose = SE3d::Identity();
-  /// Body-frame velocity (rho, phi) per second, from the last two poses.
+  /// Body-frame velocity (rho, phi) per second, from the last two poses (an unreliable frame
+  /// keeps the one before).
   Vec6d velocity = Vec6d::Zero();
   FrameStatus status = FrameStatus::kFirstFrame;
   RegistrationResult registration;
@@ -82,8 +104,10 @@ struct FrameResult {
   bool degenerate = false;
   /// True when the registered pose was rejected (too far from the prediction).
   bool rejected = false;
-  /// True when the inlier ratio collapsed and yaw-perturbed guesses were tried.
+  /// True when retry (or bootstrap) guesses were scouted; `recovered` when one of them won or
+  /// the pose is far from the prediction (FrameStatus::kRecovered).
   bool retried = false;
+  bool recovered = false;
   /// Times the sweep was deskewed again towards its own registered motion and re-registered,
   /// an undone attempt included (PipelineConfig::deskew_iterations).
   int deskew_refinements = 0;
@@ -211,13 +235,8 @@ class Odometry {
       // from shifted guesses. The registration that explains the most points wins; a shifted or
       // wide retry only when it is not degenerate itself (in a corridor every shift along the
       // free axis explains the same points, and none of them is a measurement).
-      const bool inliers_dropped =
-          inlier_ratio_ > 0.0 &&
-          out.registration.inlier_ratio() < pc.retry_inlier_drop * inlier_ratio_;
-      const bool collapsed =
-          inliers_dropped ||
-          (pc.retry_rms_factor > 0.0 && rms_ > 0.0 &&
-           out.registration.rms > pc.retry_rms_factor * std::max(rms_, pc.retry_rms_floor));
+      const bool inliers_dropped = inliers_collapsed(out.registration);
+      const bool collapsed = inliers_dropped || residuals_jumped(out.registration);
       const bool newly_degenerate = out.registration.degenerate && !last_degenerate_;
       // Candidates are scored cheaply: each runs at most retry_iterations Gauss-Newton
       // iterations, and only the one that explains the most points then runs to convergence
@@ -248,12 +267,12 @@ class Odometry {
       // The second frame has no velocity: a sensor already moving when the odometry starts
       // has travelled farther than the correspondences reach, so it is also registered from
       // guesses along its x axis (docs/robustness.md, "A moving start").
-      if (poses_.size() == 1 && pc.bootstrap_reach > 0.0) {
+      if ((poses_.size() == 1 || uncertain_) && pc.bootstrap_reach > 0.0) {
         const double step = pc.bootstrap_step;
         for (double d = step; d <= pc.bootstrap_reach + 1e-9; d += step)
           for (const double sgn : {1.0, -1.0})
             retry_.push_back(
-                {prediction * Eigen::Translation3d(sgn * d, 0.0, 0.0), RetryKind::kOffset});
+                {prediction * Eigen::Translation3d(sgn * d, 0.0, 0.0), RetryKind::kBootstrap});
       }
       if (!retry_.empty()) {
         out.retried = true;
@@ -278,7 +297,7 @@ class Odometry {
           // caches the last one left (the same answers, found sooner).
           icp_.config() = c.kind == RetryKind::kWideGate ? quick_wide : quick;
           RegistrationResult r = icp_.align(source_, map_, kernel_, c.guess, kKeepCaches);
-          if (r.ok() && (best == retry_.size() || r.inliers > scout.inliers)) {
+          if (r.ok() && (best == retry_.size() || better_scout(r, scout))) {
             best = i;
             scout = r;
           }
@@ -291,7 +310,10 @@ class Odometry {
           const bool take = retry_[best].kind == RetryKind::kYaw
                                 ? alt.ok() && alt.inliers > out.registration.inliers
                                 : better_constrained(alt, out.registration);
-          if (take) out.registration = alt;
+          if (take) {
+            out.registration = alt;
+            out.recovered = true;
+          }
         }
       }
       refine_deskew(dt, out);
@@ -301,13 +323,26 @@ class Odometry {
       out.rejected = r.ok() && (!finite || dev.translation().norm() > pc.max_prediction_deviation ||
                                 se3::angle(dev) > pc.max_prediction_deviation_rot);
       if (r.ok() && finite && !out.rejected) {
-        pose = r.pose;
+        // A collapse that agrees with the motion model is a change of scene (or of sensor),
+        // not a failure.
+        const bool agrees = dev.translation().norm() <= pc.agree_distance &&
+                            se3::angle(dev) <= pc.agree_angle_deg * M_PI / 180.0;
+        const bool implausible = (inliers_collapsed(r) || residuals_jumped(r)) && !agrees;
+        if (!implausible) pose = r.pose;
+        // Far from a prediction made with a velocity: the motion was not what it predicted.
+        const bool surprise = poses_.size() >= 2 &&
+                              (dev.translation().norm() > pc.surprise_distance ||
+                               se3::angle(dev) > pc.surprise_angle_deg * M_PI / 180.0);
+        out.recovered = out.recovered || surprise;
         inlier_ratio_ = 0.5 * (inlier_ratio_ > 0.0 ? inlier_ratio_ : r.inlier_ratio()) +
                         0.5 * r.inlier_ratio();
         rms_ = 0.5 * (rms_ > 0.0 ? rms_ : r.rms) + 0.5 * r.rms;
         out.degenerate = r.degenerate;
         last_degenerate_ = r.degenerate;
-        out.status = r.degenerate ? FrameStatus::kDegenerate : FrameStatus::kTracked;
+        out.status = implausible      ? FrameStatus::kUnreliable
+                     : r.degenerate   ? FrameStatus::kDegenerate
+                     : out.recovered ? FrameStatus::kRecovered
+                                      : FrameStatus::kTracked;
       } else {
         out.status = FrameStatus::kPredictionOnly;
       }
@@ -315,7 +350,8 @@ class Odometry {
     const auto t2 = clock::now();
 
     // Keyframe: first frame, or enough motion since the last keyframe.
-    if (out.status != FrameStatus::kTooFewPoints && !frame_.empty()) {
+    if (out.status != FrameStatus::kTooFewPoints && out.status != FrameStatus::kUnreliable &&
+        !frame_.empty()) {
       const SE3d since = se3::inverse(last_keyframe_) * pose;
       const bool first = poses_.empty() || map_.empty();
       if (first || since.translation().norm() >= pc.keyframe_distance ||
@@ -336,11 +372,16 @@ class Odometry {
     }
     const auto t3 = clock::now();
 
-    // Velocity bookkeeping.
+    // Velocity bookkeeping: an unreliable frame keeps the last velocity, and it and a frame
+    // left at its prediction make the next prediction uncertain (scouted as a start is).
     if (!poses_.empty()) {
-      velocity_motion_ = se3::inverse(poses_.back()) * pose;
-      last_dt_ = dt;
-      out.velocity = se3::log(velocity_motion_) / dt;
+      if (out.status != FrameStatus::kUnreliable) {
+        velocity_motion_ = se3::inverse(poses_.back()) * pose;
+        last_dt_ = dt;
+      }
+      out.velocity = se3::log(velocity_motion_) / (last_dt_ > 0.0 ? last_dt_ : dt);
+      uncertain_ = out.status == FrameStatus::kUnreliable ||
+                   out.status == FrameStatus::kPredictionOnly;
     }
     poses_.push_back(pose);
     out.pose = pose;
@@ -372,10 +413,30 @@ class Odometry {
     inlier_ratio_ = 0.0;
     rms_ = 0.0;
     last_degenerate_ = false;
+    uncertain_ = false;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   }
 
  private:
+  /// The plausibility checks of a registration against the recent frames' (they also trigger
+  /// the retries): its inlier share fell below retry_inlier_drop of their mean, or its RMS
+  /// residual rose above retry_rms_factor times theirs (or retry_rms_floor).
+  bool inliers_collapsed(const RegistrationResult& r) const {
+    return inlier_ratio_ > 0.0 && r.inlier_ratio() < cfg_.pipeline.retry_inlier_drop * inlier_ratio_;
+  }
+  bool residuals_jumped(const RegistrationResult& r) const {
+    const PipelineConfig& pc = cfg_.pipeline;
+    return pc.retry_rms_factor > 0.0 && rms_ > 0.0 &&
+           r.rms > pc.retry_rms_factor * std::max(rms_, pc.retry_rms_floor);
+  }
+  /// The better of two scouts: a constrained one before a degenerate one, then the one that
+  /// explains more points. Along a road lined by rails and barriers most points match at any
+  /// offset along it, and a wrong offset can match a few more; only at the right one do the
+  /// sparse surfaces across the road (signs, gantries, posts) constrain every direction.
+  static bool better_scout(const RegistrationResult& r, const RegistrationResult& best) {
+    if (r.degenerate != best.degenerate) return !r.degenerate;
+    return r.inliers > best.inliers;
+  }
   static bool better_constrained(const RegistrationResult& alt, const RegistrationResult& cur) {
     return alt.ok() && !alt.degenerate && alt.inliers > cur.inliers;
   }
@@ -601,9 +662,10 @@ class Odometry {
   double inlier_ratio_ = 0.0;  // running mean of recent inlier ratios
   double rms_ = 0.0;              // running mean of recent inlier RMS residuals
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
+  bool uncertain_ = false;        // the last frame was not trusted: scout this one's start
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   // The retry candidates of a collapsed registration (process).
-  enum class RetryKind { kYaw, kWideGate, kOffset };
+  enum class RetryKind { kYaw, kWideGate, kOffset, kBootstrap };
   struct Retry {
     SE3d guess;
     RetryKind kind;

@@ -1,0 +1,112 @@
+// SPDX-License-Identifier: MIT
+// The regime matrix: both map policies over the motion regimes a user meets (a city loop, fast
+// straights and zigzags, a highway with curves, a hand-held MID360 walk, distorted sweeps with
+// deskew on and off), each drive simulated (examples/common/simulator.hpp) and run with the
+// configuration a user runs (examples/config/simulated.yaml for the HDL-64E, mid360.yaml for the
+// MID360), each asserting its drift bound on 10-80 m segments (the KITTI metric, in double).
+// bench/regimes.cpp runs the same matrix on longer drives and prints the table of
+// docs/benchmarks.md.
+#include <fastlo/correspondence/kdtree_plane.hpp>
+#include <fastlo/correspondence/surfel_map.hpp>
+#include <fastlo/eval/ate.hpp>
+#include <fastlo/eval/kitti_metric.hpp>
+#include <fastlo/kernel/huber.hpp>
+#include <fastlo/odometry/odometry.hpp>
+
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "sim_regimes.hpp"
+
+using namespace fastlo;
+
+namespace {
+
+/// Runs regime r with map policy Map and checks what every regime must hold: finite poses, and
+/// no frame after the first that is not a trusted registration beyond a small share.
+template <class Map>
+regime::Outcome run_checked(const regime::Regime& r) {
+  const regime::Outcome o = regime::run<Map>(r);
+  INFO(regime::describe(r, o));
+  REQUIRE(o.finite);
+  CHECK(o.untrusted_share <= 0.05);
+  return o;
+}
+
+}  // namespace
+
+#define FASTLO_REGIME_MAPS correspondence::SurfelMap, correspondence::KdTreePlaneMap
+
+TEMPLATE_TEST_CASE("regime: city loop at 10 m/s", "[regime]", FASTLO_REGIME_MAPS) {
+  const regime::Regime r = regime::city_loop(120);
+  const regime::Outcome o = run_checked<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.t_err_percent <= 0.1);
+}
+
+TEMPLATE_TEST_CASE("regime: straight at 30 m/s from a moving start", "[regime]",
+                   FASTLO_REGIME_MAPS) {
+  const regime::Regime r = regime::straight(60);
+  const regime::Outcome o = run_checked<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.t_err_percent <= 0.1);
+}
+
+TEMPLATE_TEST_CASE("regime: zigzag at 25 m/s", "[regime]", FASTLO_REGIME_MAPS) {
+  const regime::Regime r = regime::zigzag(80);
+  const regime::Outcome o = run_checked<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.t_err_percent <= 0.1);
+}
+
+TEMPLATE_TEST_CASE("regime: distorted zigzag with deskew on", "[regime]", FASTLO_REGIME_MAPS) {
+  // At the HDL-64E's full 2000 columns: at half of them the same drive drifts 0.12 %.
+  regime::Regime r = regime::distorted_zigzag(400, true);
+  r.azimuth_steps = 2000;
+  const regime::Outcome o = run_checked<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.t_err_percent <= 0.1);
+}
+
+TEMPLATE_TEST_CASE("regime: distorted zigzag with deskew off does not diverge", "[regime]",
+                   FASTLO_REGIME_MAPS) {
+  // Without deskew each 8 m/s sweep is smeared by 0.8 m: no registration of it is exact. The
+  // bound is that it does not diverge (it did: 100 % on a long drive).
+  const regime::Regime r = regime::distorted_zigzag(150, false);
+  const regime::Outcome o = run_checked<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.t_err_percent <= 2.5);
+}
+
+TEMPLATE_TEST_CASE("regime: MID360 hand-held walk with deskew on", "[regime]", FASTLO_REGIME_MAPS) {
+  const regime::Regime r = regime::walk(600);
+  const regime::Outcome o = run_checked<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.t_err_percent <= 0.5);
+  CHECK(o.ate_m <= 0.05);
+}
+
+TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves does not diverge", "[regime][!mayfail]",
+                   FASTLO_REGIME_MAPS) {
+  // Not met yet, hence [!mayfail] (docs/benchmarks.md, "Regimes"): the simulated highway is
+  // nearly a perfect corridor (smooth rails and median, a sign or a gantry every few hundred
+  // metres), most frames are degenerate along the road and follow the constant-velocity
+  // prediction there, and a curve's onset is missed in yaw. The bootstrap guesses find the
+  // moving start on the full-resolution drive, not always at the test's half resolution.
+  const regime::Regime r = regime::highway(150);
+  const regime::Outcome o = run_checked<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.first_step_error_m <= 0.05);
+  CHECK(o.t_err_percent <= 8.0);
+}
+
+TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves within 0.1 % drift", "[regime][!mayfail]",
+                   FASTLO_REGIME_MAPS) {
+  const regime::Regime r = regime::highway(150);
+  const regime::Outcome o = regime::run<TestType>(r);
+  INFO(regime::describe(r, o));
+  CHECK(o.t_err_percent <= 0.1);
+}
