@@ -30,6 +30,7 @@ void run_regime(benchmark::State& state, const regime::Regime& r) {
 
 regime::Regime full(regime::Regime r) {
   r.azimuth_steps = 2000;
+  r.prerender = true;
   return r;
 }
 
@@ -38,7 +39,7 @@ void register_all() {
       full(regime::city_loop(400)),         full(regime::straight(300)),
       full(regime::zigzag(400)),            full(regime::highway(400)),
       full(regime::distorted_zigzag(400, true)), full(regime::distorted_zigzag(400, false)),
-      regime::walk(1200)};
+      full(regime::walk(1200))};
   for (const regime::Regime& r : regimes) {
     benchmark::RegisterBenchmark(("surfel/" + r.name).c_str(),
                                  [r](benchmark::State& s) {

@@ -30,6 +30,10 @@ struct Regime {
   bool deskew = false;
   /// Spinning sensor columns a sweep (the HDL-64E has 2000; fewer keep the tests quick).
   int azimuth_steps = 1000;
+  /// Render every scan before the odometry runs, so that its per-frame times are not taken
+  /// with caches the renderer just evicted (as when reading scans from files); memory grows
+  /// with the drive (~3 MB a 124k-point scan).
+  bool prerender = false;
 };
 
 /// What a regime's drive gave.
@@ -102,12 +106,17 @@ Outcome run(const Regime& r) {
   o.frames = r.scenario.frames;
   std::vector<double> ms;
   const double period = r.scenario.period;
+  auto render = [&](std::size_t k) {
+    const double t = period * static_cast<double>(k);
+    return r.mid360 ? sim::render_livox(sc.world, sc.trajectory, t, livox, noise_seed, k)
+                    : sim::render_spinning(sc.world, sc.trajectory, t, spin, noise_seed, k);
+  };
+  std::vector<std::vector<PointXYZIT>> scans;
+  if (r.prerender)
+    for (std::size_t k = 0; k < r.scenario.frames; ++k) scans.push_back(render(k));
   for (std::size_t k = 0; k < r.scenario.frames; ++k) {
     const double t = period * static_cast<double>(k);
-    const std::vector<PointXYZIT> scan =
-        r.mid360 ? sim::render_livox(sc.world, sc.trajectory, t, livox, noise_seed, k)
-                 : sim::render_spinning(sc.world, sc.trajectory, t, spin, noise_seed, k);
-    const FrameResult f = odo.process(scan, t);
+    const FrameResult f = odo.process(r.prerender ? scans[k] : render(k), t);
     o.finite = o.finite && f.pose.matrix().allFinite();
     ++o.status_count[static_cast<int>(f.status)];
     if (k > 0 && !trusted(f.status)) o.untrusted_share += 1.0;

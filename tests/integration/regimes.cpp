@@ -89,10 +89,10 @@ TEMPLATE_TEST_CASE("regime: MID360 hand-held walk with deskew on", "[regime]", F
   CHECK(o.ate_m <= 0.05);
 }
 
-TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves does not diverge", "[regime][!mayfail]",
+TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves", "[regime][!mayfail]",
                    FASTLO_REGIME_MAPS) {
-  // Not met yet, hence [!mayfail] (docs/benchmarks.md, "Regimes"): the simulated highway is
-  // nearly a perfect corridor (smooth rails and median, a sign or a gantry every few hundred
+  // Not met yet, hence [!mayfail] (docs/robustness.md, "Motion regimes"): the simulated highway
+  // is nearly a perfect corridor (smooth rails and median, a sign or a gantry every few hundred
   // metres), most frames are degenerate along the road and follow the constant-velocity
   // prediction there, and a curve's onset is missed in yaw. The bootstrap guesses find the
   // moving start on the full-resolution drive, not always at the test's half resolution.
@@ -100,13 +100,5 @@ TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves does not diverge", "[r
   const regime::Outcome o = run_checked<TestType>(r);
   INFO(regime::describe(r, o));
   CHECK(o.first_step_error_m <= 0.05);
-  CHECK(o.t_err_percent <= 8.0);
-}
-
-TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves within 0.1 % drift", "[regime][!mayfail]",
-                   FASTLO_REGIME_MAPS) {
-  const regime::Regime r = regime::highway(150);
-  const regime::Outcome o = regime::run<TestType>(r);
-  INFO(regime::describe(r, o));
   CHECK(o.t_err_percent <= 0.1);
 }

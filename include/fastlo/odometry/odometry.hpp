@@ -55,10 +55,10 @@ enum class FrameStatus {
   /// more than PipelineConfig::surprise_distance / surprise_angle_deg from the prediction.
   kRecovered,
   /// Registered, but the result fails the plausibility checks even after the retries (its
-  /// inlier share collapsed, or its residuals jumped, against the recent frames'): the pose is
-  /// the constant-velocity prediction (the registration's is in FrameResult::registration).
-  /// The frame does not update the map or the velocity, and the next frame is scouted as a
-  /// start is (docs/robustness.md, "Plausibility").
+  /// inlier share collapsed, or its residuals jumped, against the recent frames') and lies
+  /// away from the prediction: the pose is the registration's, not trusted. The frame does not
+  /// update the map; the next frame is scouted as a start is, and also from where the motion
+  /// model alone would have put it (docs/robustness.md, "Plausibility").
   kUnreliable
 };
 
@@ -95,8 +95,7 @@ struct FrameResult {
   std::size_t index = 0;
   /// T_world_sensor at the sweep's reference time: the middle of its time span.
   SE3d pose = SE3d::Identity();
-  /// Body-frame velocity (rho, phi) per second, from the last two poses (an unreliable frame
-  /// keeps the one before).
+  /// Body-frame velocity (rho, phi) per second, from the last two poses.
   Vec6d velocity = Vec6d::Zero();
   FrameStatus status = FrameStatus::kFirstFrame;
   RegistrationResult registration;
@@ -205,6 +204,7 @@ class Odometry {
     const auto t1 = clock::now();
 
     SE3d pose = prediction;
+    bool from_dead_reckoned = false;  // a kDeadReckoned retry won (velocity measured from it)
     if (poses_.empty()) {
       out.status = FrameStatus::kFirstFrame;
     } else if (source_.size() < pc.min_points) {
@@ -244,6 +244,7 @@ class Odometry {
       // convergence and a candidate in a wrong basin runs to the iteration cap: nine of them
       // made a retried frame cost 14-22 ms, the whole p99 of the simulated drive.
       retry_.clear();
+      from_dead_reckoned = false;
       if (pc.retry_yaw_deg > 0.0 && collapsed) {
         for (int sgn : {1, -1, 2, -2, 4, -4}) {
           SE3d guess = prediction;
@@ -273,6 +274,14 @@ class Odometry {
           for (const double sgn : {1.0, -1.0})
             retry_.push_back(
                 {prediction * Eigen::Translation3d(sgn * d, 0.0, 0.0), RetryKind::kBootstrap});
+      }
+      // After an unreliable frame, also from where the motion model alone would be: the
+      // unreliable pose may be the wrong one (a scan of another place), or the right one (a
+      // hard turn); the frame's scouts decide.
+      if (last_unreliable_) {
+        const Vec6d xi = se3::log(dead_reckoned_motion_) * (dt / std::max(dead_reckoned_dt_, 1e-9));
+        if (xi.allFinite())
+          retry_.push_back({dead_reckoned_ * se3::exp(xi), RetryKind::kDeadReckoned});
       }
       if (!retry_.empty()) {
         out.retried = true;
@@ -313,6 +322,7 @@ class Odometry {
           if (take) {
             out.registration = alt;
             out.recovered = true;
+            from_dead_reckoned = retry_[best].kind == RetryKind::kDeadReckoned;
           }
         }
       }
@@ -328,7 +338,12 @@ class Odometry {
         const bool agrees = dev.translation().norm() <= pc.agree_distance &&
                             se3::angle(dev) <= pc.agree_angle_deg * M_PI / 180.0;
         const bool implausible = (inliers_collapsed(r) || residuals_jumped(r)) && !agrees;
-        if (!implausible) pose = r.pose;
+        pose = r.pose;
+        if (implausible) {
+          dead_reckoned_ = prediction;
+          dead_reckoned_motion_ = velocity_motion_;
+          dead_reckoned_dt_ = last_dt_;
+        }
         // Far from a prediction made with a velocity: the motion was not what it predicted.
         const bool surprise = poses_.size() >= 2 &&
                               (dev.translation().norm() > pc.surprise_distance ||
@@ -372,17 +387,18 @@ class Odometry {
     }
     const auto t3 = clock::now();
 
-    // Velocity bookkeeping: an unreliable frame keeps the last velocity, and it and a frame
-    // left at its prediction make the next prediction uncertain (scouted as a start is).
+    // Velocity bookkeeping. An unreliable frame and a frame left at its prediction make the
+    // next prediction uncertain (scouted as a start is); a frame registered from the
+    // dead-reckoned start measures its motion from there.
     if (!poses_.empty()) {
-      if (out.status != FrameStatus::kUnreliable) {
-        velocity_motion_ = se3::inverse(poses_.back()) * pose;
-        last_dt_ = dt;
-      }
+      const SE3d& from = from_dead_reckoned ? dead_reckoned_ : poses_.back();
+      velocity_motion_ = se3::inverse(from) * pose;
+      last_dt_ = dt;
       out.velocity = se3::log(velocity_motion_) / (last_dt_ > 0.0 ? last_dt_ : dt);
       uncertain_ = out.status == FrameStatus::kUnreliable ||
                    out.status == FrameStatus::kPredictionOnly;
     }
+    last_unreliable_ = out.status == FrameStatus::kUnreliable;
     poses_.push_back(pose);
     out.pose = pose;
     auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
@@ -414,6 +430,7 @@ class Odometry {
     rms_ = 0.0;
     last_degenerate_ = false;
     uncertain_ = false;
+    last_unreliable_ = false;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   }
 
@@ -663,9 +680,13 @@ class Odometry {
   double rms_ = 0.0;              // running mean of recent inlier RMS residuals
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
   bool uncertain_ = false;        // the last frame was not trusted: scout this one's start
+  bool last_unreliable_ = false;  // the last frame was kUnreliable
+  SE3d dead_reckoned_ = SE3d::Identity();  // that frame's prediction,
+  SE3d dead_reckoned_motion_ = SE3d::Identity();  // made with this motion
+  double dead_reckoned_dt_ = 0.0;                 // over this period
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   // The retry candidates of a collapsed registration (process).
-  enum class RetryKind { kYaw, kWideGate, kOffset, kBootstrap };
+  enum class RetryKind { kYaw, kWideGate, kOffset, kBootstrap, kDeadReckoned };
   struct Retry {
     SE3d guess;
     RetryKind kind;
