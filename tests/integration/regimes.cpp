@@ -25,15 +25,19 @@ using namespace fastlo;
 
 namespace {
 
-/// Runs regime r with map policy Map and checks what every regime must hold: finite poses, and
-/// no frame after the first that is not a trusted registration beyond a small share.
+/// Runs regime r with map policy Map and checks what every regime must hold (finite poses, at
+/// most 5 % of the frames after the first not trusted) and its own bounds: drift (KITTI metric,
+/// 10-80 m, %) and, when given, ATE (m) and the start's position error (m).
 template <class Map>
-regime::Outcome run_checked(const regime::Regime& r) {
+void expect_regime(const regime::Regime& r, double max_t_err, double max_ate = -1.0,
+                   double max_start = -1.0) {
   const regime::Outcome o = regime::run<Map>(r);
   INFO(regime::describe(r, o));
   REQUIRE(o.finite);
   CHECK(o.untrusted_share <= 0.05);
-  return o;
+  CHECK(o.t_err_percent <= max_t_err);
+  if (max_ate >= 0.0) CHECK(o.ate_m <= max_ate);
+  if (max_start >= 0.0) CHECK(o.first_step_error_m <= max_start);
 }
 
 }  // namespace
@@ -41,52 +45,34 @@ regime::Outcome run_checked(const regime::Regime& r) {
 #define FASTLO_REGIME_MAPS correspondence::SurfelMap, correspondence::KdTreePlaneMap
 
 TEMPLATE_TEST_CASE("regime: city loop at 10 m/s", "[regime]", FASTLO_REGIME_MAPS) {
-  const regime::Regime r = regime::city_loop(120);
-  const regime::Outcome o = run_checked<TestType>(r);
-  INFO(regime::describe(r, o));
-  CHECK(o.t_err_percent <= 0.1);
+  expect_regime<TestType>(regime::city_loop(120), 0.1);
 }
 
 TEMPLATE_TEST_CASE("regime: straight at 30 m/s from a moving start", "[regime]",
                    FASTLO_REGIME_MAPS) {
-  const regime::Regime r = regime::straight(60);
-  const regime::Outcome o = run_checked<TestType>(r);
-  INFO(regime::describe(r, o));
-  CHECK(o.t_err_percent <= 0.1);
+  expect_regime<TestType>(regime::straight(60), 0.1, -1.0, 0.05);
 }
 
 TEMPLATE_TEST_CASE("regime: zigzag at 25 m/s", "[regime]", FASTLO_REGIME_MAPS) {
-  const regime::Regime r = regime::zigzag(80);
-  const regime::Outcome o = run_checked<TestType>(r);
-  INFO(regime::describe(r, o));
-  CHECK(o.t_err_percent <= 0.1);
+  expect_regime<TestType>(regime::zigzag(80), 0.1);
 }
 
 TEMPLATE_TEST_CASE("regime: distorted zigzag with deskew on", "[regime]", FASTLO_REGIME_MAPS) {
   // At the HDL-64E's full 2000 columns: at half of them the same drive drifts 0.12 %.
   regime::Regime r = regime::distorted_zigzag(400, true);
   r.azimuth_steps = 2000;
-  const regime::Outcome o = run_checked<TestType>(r);
-  INFO(regime::describe(r, o));
-  CHECK(o.t_err_percent <= 0.1);
+  expect_regime<TestType>(r, 0.1);
 }
 
 TEMPLATE_TEST_CASE("regime: distorted zigzag with deskew off does not diverge", "[regime]",
                    FASTLO_REGIME_MAPS) {
   // Without deskew each 8 m/s sweep is smeared by 0.8 m: no registration of it is exact. The
   // bound is that it does not diverge (it did: 100 % on a long drive).
-  const regime::Regime r = regime::distorted_zigzag(150, false);
-  const regime::Outcome o = run_checked<TestType>(r);
-  INFO(regime::describe(r, o));
-  CHECK(o.t_err_percent <= 2.5);
+  expect_regime<TestType>(regime::distorted_zigzag(150, false), 2.5);
 }
 
 TEMPLATE_TEST_CASE("regime: MID360 hand-held walk with deskew on", "[regime]", FASTLO_REGIME_MAPS) {
-  const regime::Regime r = regime::walk(600);
-  const regime::Outcome o = run_checked<TestType>(r);
-  INFO(regime::describe(r, o));
-  CHECK(o.t_err_percent <= 0.5);
-  CHECK(o.ate_m <= 0.05);
+  expect_regime<TestType>(regime::walk(600), 0.5, 0.05);
 }
 
 TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves", "[regime][!mayfail]",
@@ -96,9 +82,5 @@ TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves", "[regime][!mayfail]"
   // metres), most frames are degenerate along the road and follow the constant-velocity
   // prediction there, and a curve's onset is missed in yaw. The bootstrap guesses find the
   // moving start on the full-resolution drive, not always at the test's half resolution.
-  const regime::Regime r = regime::highway(150);
-  const regime::Outcome o = run_checked<TestType>(r);
-  INFO(regime::describe(r, o));
-  CHECK(o.first_step_error_m <= 0.05);
-  CHECK(o.t_err_percent <= 0.1);
+  expect_regime<TestType>(regime::highway(150), 0.1, -1.0, 0.05);
 }
