@@ -61,8 +61,8 @@ struct PipelineConfig {
   /// Registration results that move this far from the prediction are rejected (metres, rad).
   double max_prediction_deviation = 5.0;
   double max_prediction_deviation_rot = 0.5;
-  /// Retry from guesses rotated by +-1, +-2 and +-4 times this yaw (degrees) when the inlier ratio
-  /// falls below retry_inlier_drop times its recent mean, or the RMS residual rises above
+  /// Retry from guesses rotated by +-1, +-2 and +-4 times this yaw (degrees) when the inlier
+  /// ratio falls below retry_inlier_drop times its recent mean, or the RMS residual rises above
   /// retry_rms_factor times its own (a turn the prediction missed, or one that ended abruptly).
   /// 0 disables.
   double retry_yaw_deg = 3.0;
@@ -83,9 +83,10 @@ struct PipelineConfig {
   /// retried: a retried frame's registration 13.5 -> 6.1 ms (SurfelMap), 65 -> 27 ms (KD-tree),
   /// the same KITTI metric (docs/benchmarks.md).
   int retry_iterations = 3;
-  /// The second frame, which has no velocity to predict with, is also scouted from guesses
-  /// shifted by +-bootstrap_step, +-2 bootstrap_step, ... up to +-bootstrap_reach metres along
-  /// the sensor's x axis (a vehicle already moving when the odometry starts); 0 disables.
+  /// The second frame, which has no velocity to predict with (and a frame after one that was
+  /// not trusted), is also scouted from guesses shifted by +-bootstrap_step, +-2 bootstrap_step,
+  /// ... up to +-bootstrap_reach metres along the sensor's x axis (a vehicle already moving
+  /// when the odometry starts); 0 disables.
   double bootstrap_reach = 4.0;
   double bootstrap_step = 1.0;
   /// A registration this far (metres, degrees) from a prediction made with a velocity is

@@ -68,7 +68,8 @@ inline constexpr int kFrameStatusCount = 7;
 /// Whether a frame's pose is a registration the odometry trusts: tracked, recovered or
 /// degenerate (its constrained directions are).
 inline bool trusted(FrameStatus s) {
-  return s == FrameStatus::kTracked || s == FrameStatus::kRecovered || s == FrameStatus::kDegenerate;
+  return s == FrameStatus::kTracked || s == FrameStatus::kRecovered ||
+         s == FrameStatus::kDegenerate;
 }
 
 inline const char* to_string(FrameStatus s) {
@@ -265,9 +266,10 @@ class Odometry {
         for (const Vec3d& off : {Vec3d(d, 0, 0), Vec3d(-d, 0, 0), Vec3d(0, d, 0), Vec3d(0, -d, 0)})
           retry_.push_back({prediction * Eigen::Translation3d(off), RetryKind::kOffset});
       }
-      // The second frame has no velocity: a sensor already moving when the odometry starts
-      // has travelled farther than the correspondences reach, so it is also registered from
-      // guesses along its x axis (docs/robustness.md, "A moving start").
+      // The second frame has no velocity (nor has the one after an untrusted frame a velocity
+      // to trust): a sensor already moving when the odometry starts has travelled farther than
+      // the correspondences reach, so it is also registered from guesses along its x axis
+      // (docs/robustness.md, "A moving start").
       if ((poses_.size() == 1 || uncertain_) && pc.bootstrap_reach > 0.0) {
         const double step = pc.bootstrap_step;
         for (double d = step; d <= pc.bootstrap_reach + 1e-9; d += step)
@@ -279,7 +281,8 @@ class Odometry {
       // unreliable pose may be the wrong one (a scan of another place), or the right one (a
       // hard turn); the frame's scouts decide.
       if (last_unreliable_) {
-        const Vec6d xi = se3::log(dead_reckoned_motion_) * (dt / std::max(dead_reckoned_dt_, 1e-9));
+        const Vec6d xi =
+            se3::log(dead_reckoned_motion_) * (dt / std::max(dead_reckoned_dt_, 1e-9));
         if (xi.allFinite())
           retry_.push_back({dead_reckoned_ * se3::exp(xi), RetryKind::kDeadReckoned});
       }
@@ -394,7 +397,7 @@ class Odometry {
       const SE3d& from = from_dead_reckoned ? dead_reckoned_ : poses_.back();
       velocity_motion_ = se3::inverse(from) * pose;
       last_dt_ = dt;
-      out.velocity = se3::log(velocity_motion_) / (last_dt_ > 0.0 ? last_dt_ : dt);
+      out.velocity = se3::log(velocity_motion_) / dt;
       uncertain_ = out.status == FrameStatus::kUnreliable ||
                    out.status == FrameStatus::kPredictionOnly;
     }
@@ -439,7 +442,8 @@ class Odometry {
   /// the retries): its inlier share fell below retry_inlier_drop of their mean, or its RMS
   /// residual rose above retry_rms_factor times theirs (or retry_rms_floor).
   bool inliers_collapsed(const RegistrationResult& r) const {
-    return inlier_ratio_ > 0.0 && r.inlier_ratio() < cfg_.pipeline.retry_inlier_drop * inlier_ratio_;
+    return inlier_ratio_ > 0.0 &&
+           r.inlier_ratio() < cfg_.pipeline.retry_inlier_drop * inlier_ratio_;
   }
   bool residuals_jumped(const RegistrationResult& r) const {
     const PipelineConfig& pc = cfg_.pipeline;
