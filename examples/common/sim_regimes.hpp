@@ -50,8 +50,7 @@ struct Outcome {
 };
 
 inline Regime city_loop(std::size_t frames) {
-  Regime r{"city loop 10 m/s", {"city", "loop", 10.0, frames, 0.1, 3}};
-  return r;
+  return Regime{"city loop 10 m/s", {"city", "loop", 10.0, frames, 0.1, 3}};
 }
 inline Regime straight(std::size_t frames) {
   return Regime{"straight 30 m/s", {"city", "straight", 30.0, frames, 0.1, 4}};

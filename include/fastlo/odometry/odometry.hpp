@@ -194,11 +194,8 @@ class Odometry {
     if (std::isfinite(stamp)) last_stamp_ = stamp;
 
     // Constant-velocity prediction, scaled to this frame's period.
-    SE3d motion = SE3d::Identity();
-    if (poses_.size() >= 2 && last_dt_ > 0.0) {
-      const Vec6d xi = se3::log(velocity_motion_) * (dt / last_dt_);
-      if (xi.allFinite()) motion = se3::exp(xi);
-    }
+    const SE3d motion =
+        poses_.size() >= 2 ? scaled_motion(velocity_motion_, last_dt_, dt) : SE3d::Identity();
     const SE3d prediction = poses_.empty() ? SE3d::Identity() : poses_.back() * motion;
 
     preprocess(scan, motion, dt, out);
@@ -270,22 +267,22 @@ class Odometry {
       // to trust): a sensor already moving when the odometry starts has travelled farther than
       // the correspondences reach, so it is also registered from guesses along its x axis
       // (docs/robustness.md, "A moving start").
-      if ((poses_.size() == 1 || uncertain_) && pc.bootstrap_reach > 0.0) {
+      const bool uncertain = last_status_ == FrameStatus::kUnreliable ||
+                             last_status_ == FrameStatus::kPredictionOnly;
+      if ((poses_.size() == 1 || uncertain) && pc.bootstrap_reach > 0.0) {
         const double step = pc.bootstrap_step;
         for (double d = step; d <= pc.bootstrap_reach + 1e-9; d += step)
           for (const double sgn : {1.0, -1.0})
             retry_.push_back(
-                {prediction * Eigen::Translation3d(sgn * d, 0.0, 0.0), RetryKind::kBootstrap});
+                {prediction * Eigen::Translation3d(sgn * d, 0.0, 0.0), RetryKind::kOffset});
       }
       // After an unreliable frame, also from where the motion model alone would be: the
       // unreliable pose may be the wrong one (a scan of another place), or the right one (a
       // hard turn); the frame's scouts decide.
-      if (last_unreliable_) {
-        const Vec6d xi =
-            se3::log(dead_reckoned_motion_) * (dt / std::max(dead_reckoned_dt_, 1e-9));
-        if (xi.allFinite())
-          retry_.push_back({dead_reckoned_ * se3::exp(xi), RetryKind::kDeadReckoned});
-      }
+      if (last_status_ == FrameStatus::kUnreliable)
+        retry_.push_back(
+            {dead_reckoned_ * scaled_motion(dead_reckoned_motion_, dead_reckoned_dt_, dt),
+             RetryKind::kDeadReckoned});
       if (!retry_.empty()) {
         out.retried = true;
         RegistrationConfig quick = pc.registration;
@@ -390,18 +387,15 @@ class Odometry {
     }
     const auto t3 = clock::now();
 
-    // Velocity bookkeeping. An unreliable frame and a frame left at its prediction make the
-    // next prediction uncertain (scouted as a start is); a frame registered from the
-    // dead-reckoned start measures its motion from there.
+    // Velocity bookkeeping: a frame registered from the dead-reckoned start measures its
+    // motion from there.
     if (!poses_.empty()) {
       const SE3d& from = from_dead_reckoned ? dead_reckoned_ : poses_.back();
       velocity_motion_ = se3::inverse(from) * pose;
       last_dt_ = dt;
       out.velocity = se3::log(velocity_motion_) / dt;
-      uncertain_ = out.status == FrameStatus::kUnreliable ||
-                   out.status == FrameStatus::kPredictionOnly;
     }
-    last_unreliable_ = out.status == FrameStatus::kUnreliable;
+    last_status_ = out.status;
     poses_.push_back(pose);
     out.pose = pose;
     auto ms = [](clock::duration d) { return std::chrono::duration<double, std::milli>(d).count(); };
@@ -432,8 +426,7 @@ class Odometry {
     inlier_ratio_ = 0.0;
     rms_ = 0.0;
     last_degenerate_ = false;
-    uncertain_ = false;
-    last_unreliable_ = false;
+    last_status_ = FrameStatus::kFirstFrame;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   }
 
@@ -454,6 +447,13 @@ class Odometry {
   /// explains more points. Along a road lined by rails and barriers most points match at any
   /// offset along it, and a wrong offset can match a few more; only at the right one do the
   /// sparse surfaces across the road (signs, gantries, posts) constrain every direction.
+  /// The motion m, made over m_dt seconds, scaled to dt seconds in the Lie algebra (identity
+  /// without a period or when it does not scale to a finite motion).
+  static SE3d scaled_motion(const SE3d& m, double m_dt, double dt) {
+    if (!(m_dt > 0.0)) return SE3d::Identity();
+    const Vec6d xi = se3::log(m) * (dt / m_dt);
+    return xi.allFinite() ? se3::exp(xi) : SE3d::Identity();
+  }
   static bool better_scout(const RegistrationResult& r, const RegistrationResult& best) {
     if (r.degenerate != best.degenerate) return !r.degenerate;
     return r.inliers > best.inliers;
@@ -683,14 +683,15 @@ class Odometry {
   double inlier_ratio_ = 0.0;  // running mean of recent inlier ratios
   double rms_ = 0.0;              // running mean of recent inlier RMS residuals
   bool last_degenerate_ = false;  // the last accepted registration was degenerate
-  bool uncertain_ = false;        // the last frame was not trusted: scout this one's start
-  bool last_unreliable_ = false;  // the last frame was kUnreliable
+  // The last frame's status: after an unreliable or prediction-only one this frame's start is
+  // scouted, after an unreliable one also from its prediction:
+  FrameStatus last_status_ = FrameStatus::kFirstFrame;
   SE3d dead_reckoned_ = SE3d::Identity();  // that frame's prediction,
   SE3d dead_reckoned_motion_ = SE3d::Identity();  // made with this motion
   double dead_reckoned_dt_ = 0.0;                 // over this period
   double last_stamp_ = std::numeric_limits<double>::quiet_NaN();
   // The retry candidates of a collapsed registration (process).
-  enum class RetryKind { kYaw, kWideGate, kOffset, kBootstrap, kDeadReckoned };
+  enum class RetryKind { kYaw, kWideGate, kOffset, kDeadReckoned };
   struct Retry {
     SE3d guess;
     RetryKind kind;
