@@ -136,6 +136,7 @@ int main(int argc, char** argv) {
                    poses.size(), camera_frame ? "camera" : "LiDAR", to_string(cfg.correspondence),
                    to_string(cfg.kernel), output.c_str());
       app::print_loop_notes("fastlo_kitti", r);
+      app::print_frame_notes("fastlo_kitti", r, src.files);
       if (r.loops.enabled)
         std::fprintf(stderr, "fastlo_kitti: %zu loops (%s), optimised poses written to %s\n",
                      r.loops.accepted, to_string(cfg.loop.method), optimized_file.c_str());

@@ -145,6 +145,7 @@ int main(int argc, char** argv) {
                    poses.size(), to_string(cfg.correspondence), to_string(cfg.kernel),
                    r.pipeline.deskew ? "on" : "off", prefix.c_str());
       app::print_loop_notes("fastlo_mid360", r);
+      app::print_frame_notes("fastlo_mid360", r, src.files);
       if (r.loops.enabled)
         std::fprintf(stderr, "fastlo_mid360: %zu loops (%s), optimised poses written to "
                      "%s_optimized.tum/.kitti\n",

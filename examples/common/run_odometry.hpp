@@ -65,6 +65,8 @@ struct FrameRecord {
   double read_ms = 0.0;
   double with_io_ms = 0.0;
   std::size_t raw_points = 0;
+  /// Why the frame's pose is not trusted (fastlo::explain); empty when it is.
+  std::string note;
 };
 
 /// Where scans come from. read(i, out) fills out with scan i and returns its stamp (NaN for
@@ -218,6 +220,7 @@ RunResult run(const ProgramConfig& cfg, const FrameSource<Point>& src, const Run
     rec.status = fr.status;
     rec.timing = fr.timing;
     rec.raw_points = fr.raw_points;
+    rec.note = explain(fr, ocfg.pipeline);
     res.frames.push_back(rec);
     progress.update(rec);
   }
@@ -294,8 +297,39 @@ inline void print_summary(std::FILE* out, const std::vector<FrameRecord>& frames
 }
 
 /// Write text to path; io::IoError naming the path on failure.
+/// One line on stderr for each frame whose pose is not trusted ("<prog>: frame 12 (file):
+/// <status>: <why>"), the first `max_lines` of them, then how many more there were.
+inline void print_frame_notes(const char* prog, const RunResult& r,
+                              const std::vector<std::filesystem::path>& files,
+                              std::size_t max_lines = 5) {
+  std::size_t shown = 0, more = 0;
+  for (const FrameRecord& f : r.frames) {
+    if (f.note.empty()) continue;
+    if (shown == max_lines) {
+      ++more;
+      continue;
+    }
+    const std::string name = f.index < files.size() ? files[f.index].filename().string() : "";
+    std::fprintf(stderr, "%s: frame %zu (%s): %s: %s\n", prog, f.index, name.c_str(),
+                 to_string(f.status), f.note.c_str());
+    ++shown;
+  }
+  if (more)
+    std::fprintf(stderr, "%s: ... and %zu more frames not trusted (counts in the status line)\n",
+                 prog, more);
+}
+
+/// Whether no frame after the first is a trusted registration (a run of two frames or more).
+inline bool nothing_registered(const RunResult& r) {
+  if (r.frames.size() < 2) return false;
+  for (std::size_t i = 1; i < r.frames.size(); ++i)
+    if (trusted(r.frames[i].status)) return false;
+  return true;
+}
+
 /// The exit status a program gives after writing what the run produced: 1 with the read error
-/// on stderr ("<prog>: <path>: <problem>"), 130 after Ctrl-C, else 0.
+/// on stderr ("<prog>: <path>: <problem>"), 130 after Ctrl-C, 1 when no frame after the first
+/// was registered (its poses are predictions, not measurements), else 0.
 inline int exit_status(const char* prog, const RunResult& r) {
   if (!r.error.empty()) {
     std::fprintf(stderr, "%s: %s\n", prog, r.error.c_str());
@@ -304,6 +338,13 @@ inline int exit_status(const char* prog, const RunResult& r) {
   if (r.interrupted) {
     std::fprintf(stderr, "%s: interrupted after %zu frames\n", prog, r.frames.size());
     return 130;
+  }
+  if (nothing_registered(r)) {
+    std::fprintf(stderr,
+                 "%s: no frame after the first was registered to the map: the %zu poses "
+                 "written are predictions, not measurements\n",
+                 prog, r.frames.size());
+    return 1;
   }
   return 0;
 }

@@ -828,3 +828,52 @@ TEMPLATE_TEST_CASE("hard input: a scan of another place is not reported tracked,
     }
   }
 }
+
+TEMPLATE_TEST_CASE("hard input: a first scan of noise: the map starts again, the drive tracks",
+                   "[odometry][hard]", FASTLO_MAPS) {
+  // Scan 0 is 20k points of uniform noise in the sensor's range (a corrupt file of the right
+  // size): it makes a map that answers no later scan. After PipelineConfig::restart_after such
+  // frames the map starts again from the current frame, and the drive tracks from there.
+  Scanner sc(box_world());
+  Odo<TestType> odo(config_for<TestType>());
+  fastlo_test::Rng rng(3);
+  std::vector<PointXYZ> noise(20000);
+  for (PointXYZ& p : noise) {
+    p.x = static_cast<float>(rng.uniform(-30.0, 30.0));
+    p.y = static_cast<float>(rng.uniform(-30.0, 30.0));
+    p.z = static_cast<float>(rng.uniform(-5.0, 5.0));
+  }
+  CHECK(odo.process(noise).status == FrameStatus::kFirstFrame);
+  const int restart = odo.config().pipeline.restart_after;
+  REQUIRE(restart == 3);
+  SE3d restart_pose = SE3d::Identity();
+  for (int k = 1; k <= restart; ++k) {
+    const FrameResult r = odo.process(sc.scan(drive(k)));
+    INFO("frame " << k << " " << to_string(r.status) << " reg "
+                  << to_string(r.registration.status) << ": "
+                  << explain(r, odo.config().pipeline));
+    REQUIRE(finite(r));
+    CHECK(r.status == FrameStatus::kPredictionOnly);
+    CHECK(r.registration.status == RegistrationStatus::kTooFewMatches);
+    CHECK(r.map_restarted == (k == restart));
+    CHECK(r.keyframe == (k == restart));
+    CHECK_THAT(explain(r, odo.config().pipeline),
+               Catch::Contains("registered points matched the map, fewer than "
+                               "registration.min_matches = 30; pose = prediction"));
+    restart_pose = r.pose;
+  }
+  // The world is now the restarted frame's predicted pose: later poses relative to it follow
+  // the true motion from that frame.
+  for (int k = restart + 1; k < restart + 8; ++k) {
+    const FrameResult r = odo.process(sc.scan(drive(k)));
+    REQUIRE(finite(r));
+    const SE3d truth = rel(drive(restart), drive(k));
+    const SE3d est = se3::inverse(restart_pose) * r.pose;
+    INFO("frame " << k << " " << to_string(r.status) << " err " << trans_err(est, truth) << " m "
+                  << rot_err_deg(est, truth) << " deg");
+    CHECK(trusted(r.status));
+    CHECK(explain(r, odo.config().pipeline).empty());
+    CHECK(trans_err(est, truth) < 0.02);
+    CHECK(rot_err_deg(est, truth) < 0.1);
+  }
+}

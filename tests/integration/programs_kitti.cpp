@@ -305,6 +305,98 @@ TEST_CASE("fastlo_kitti --loop-closure on a simulated drive that revisits its st
   }
 }
 
+namespace {
+/// Writes a KITTI .bin scan of the given points (reflectance 0).
+void write_bin(const fs::path& file, const std::vector<Vec3f>& pts) {
+  std::ofstream f(file, std::ios::binary);
+  for (const Vec3f& p : pts) {
+    const float v[4] = {p.x(), p.y(), p.z(), 0.0f};
+    f.write(reinterpret_cast<const char*>(v), sizeof v);
+  }
+}
+}  // namespace
+
+TEST_CASE("fastlo_kitti: a frame not registered says why, and with none registered exit 1",
+          "[programs][kitti]") {
+  FASTLO_REQUIRE_PROGRAM(bin, "fastlo_kitti");
+  const fs::path dir = fastlo_test::tmp_dir("programs_kitti_unregistered");
+  fs::create_directories(dir / "velodyne");
+  // Frame 0: the floor and two walls of a room; frames 1 and 2: empty files (no points).
+  std::vector<Vec3f> room;
+  for (int i = -40; i <= 40; ++i)
+    for (int j = -40; j <= 40; ++j) {
+      room.emplace_back(0.25f * i, 0.25f * j, -1.5f);
+      room.emplace_back(10.0f, 0.25f * i, 0.1f * j);
+      room.emplace_back(0.25f * i, 10.0f, 0.1f * j);
+    }
+  write_bin(dir / "velodyne" / "000000.bin", room);
+  write_bin(dir / "velodyne" / "000001.bin", {});
+  write_bin(dir / "velodyne" / "000002.bin", {});
+  const auto r = run_program(bin, quote(dir) + " -o poses.txt", dir);
+  INFO("stdout:\n" << r.out << "stderr:\n" << r.err);
+  CHECK(r.exit_code == 1);
+  CHECK(fs::exists(dir / "poses.txt"));  // still written: the user sees what was estimated
+  CHECK_THAT(r.err, Catch::Contains("fastlo_kitti: frame 1 (000001.bin): too_few_points: 0 "
+                                    "points to register (0 of 0 valid), fewer than "
+                                    "pipeline.min_points = 100; pose = prediction\n"));
+  CHECK_THAT(r.err, Catch::Contains("fastlo_kitti: frame 2 (000002.bin): too_few_points: "));
+  CHECK_THAT(r.err, Catch::EndsWith("fastlo_kitti: no frame after the first was registered to "
+                                    "the map: the 3 poses written are predictions, not "
+                                    "measurements\n"));
+  // Quiet: no notes, but the failure still says what happened.
+  const auto q = run_program(bin, quote(dir) + " -o poses.txt -q", dir);
+  CHECK(q.exit_code == 1);
+  CHECK(q.err == "fastlo_kitti: no frame after the first was registered to the map: the 3 "
+                 "poses written are predictions, not measurements\n");
+}
+
+TEST_CASE("fastlo_kitti: a first scan of noise, then real scans: the map starts again and "
+          "tracks",
+          "[programs][kitti][real]") {
+  FASTLO_REQUIRE_PROGRAM(bin, "fastlo_kitti");
+  FASTLO_REQUIRE_DATA(seq, "kitti/real6");
+  const fs::path dir = fastlo_test::tmp_dir("programs_kitti_noise_first");
+  fs::create_directories(dir / "velodyne");
+  // Scan 0: 124k points of uniform noise in a 120 m cube (so many inside the range crop), of
+  // the right file size; scans 1-5: real6's.
+  std::vector<Vec3f> noise;
+  std::uint64_t state = 12345;
+  auto uniform = [&state] {  // splitmix64, in [-60, 60)
+    state += 0x9E3779B97F4A7C15ull;
+    std::uint64_t z = state;
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    z ^= z >> 31;
+    return static_cast<float>(static_cast<double>(z >> 11) * 0x1.0p-53 * 120.0 - 60.0);
+  };
+  for (int i = 0; i < 124000; ++i) noise.emplace_back(uniform(), uniform(), uniform());
+  write_bin(dir / "velodyne" / "000000.bin", noise);
+  for (int k = 1; k <= 5; ++k) {
+    const std::string name = "00000" + std::to_string(k) + ".bin";
+    fs::copy_file(seq / "velodyne" / name, dir / "velodyne" / name,
+                  fs::copy_options::overwrite_existing);
+  }
+  const auto r = run_program(bin, quote(dir) + " -o poses.txt", dir);
+  INFO("stdout:\n" << r.out << "stderr:\n" << r.err);
+  CHECK(r.exit_code == 0);
+  // Three frames the noise map cannot answer, the third restarting the map; then the real
+  // motion (~0.7 m a scan) is found again.
+  CHECK_THAT(r.out, Catch::Contains("prediction_only=3 "));
+  CHECK_THAT(r.err, Catch::Contains("fastlo_kitti: frame 3 (000003.bin): prediction_only: "));
+  CHECK_THAT(r.err, Catch::Contains("the map answered none of the last 3 frames and starts "
+                                    "again here\n"));
+  CHECK_THAT(r.err, !Catch::Contains("frame 4 ("));
+  CHECK_THAT(r.err, !Catch::Contains("frame 5 ("));
+  const Steps s = read_steps(dir / "poses.txt");
+  REQUIRE(s.steps.size() == 5);
+  for (std::size_t i = 3; i < 5; ++i) {
+    INFO("step " << i + 1 << ": " << s.steps[i].translation().transpose());
+    CHECK(s.steps[i].translation().x() > 0.6);
+    CHECK(s.steps[i].translation().norm() >= 0.65);
+    CHECK(s.steps[i].translation().norm() <= 0.78);
+  }
+}
+
 TEST_CASE("fastlo_kitti errors: one line naming the path, non-zero exit", "[programs][kitti]") {
   FASTLO_REQUIRE_PROGRAM(bin, "fastlo_kitti");
   const fs::path dir = fastlo_test::tmp_dir("programs_kitti_errors");

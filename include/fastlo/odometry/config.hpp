@@ -98,6 +98,11 @@ struct PipelineConfig {
   /// of the prediction (metres, degrees): data and motion model agree, the scene changed.
   double agree_distance = 0.1;
   double agree_angle_deg = 1.0;
+  /// A map that answers none of this many frames in a row (each registration matched fewer
+  /// than registration.min_matches points: a first scan of noise, or the sensor carried where
+  /// the map does not reach) is dropped, and the map starts again from the current frame at
+  /// its predicted pose (FrameResult::map_restarted). 0 = never.
+  int restart_after = 3;
   RegistrationConfig registration{};
 };
 

@@ -38,7 +38,9 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <cstdio>
 #include <stdexcept>
+#include <string>
 #include <type_traits>
 #include <vector>
 
@@ -108,6 +110,13 @@ struct FrameResult {
   /// the pose is far from the prediction (FrameStatus::kRecovered).
   bool retried = false;
   bool recovered = false;
+  /// True when the map was dropped and started again from this frame (at its predicted pose):
+  /// it had answered none of the last PipelineConfig::restart_after frames.
+  bool map_restarted = false;
+  /// What the plausibility checks compared this frame's registration with: the recent frames'
+  /// inlier share and RMS residual (metres; 0 before the first accepted registration).
+  double recent_inlier_ratio = 0.0;
+  double recent_rms = 0.0;
   /// Times the sweep was deskewed again towards its own registered motion and re-registered,
   /// an undone attempt included (PipelineConfig::deskew_iterations).
   int deskew_refinements = 0;
@@ -117,6 +126,62 @@ struct FrameResult {
   std::size_t source_points = 0;  ///< registered points
   FrameTiming timing;
 };
+
+/// Why a frame's pose is not a trusted registration, in one sentence for a log line; empty
+/// for the first frame and for trusted frames (fastlo::trusted). pc is the configuration the
+/// frame was processed with (the limits the sentence names).
+inline std::string explain(const FrameResult& r, const PipelineConfig& pc) {
+  char buf[256];
+  const RegistrationResult& g = r.registration;
+  std::string why;
+  switch (r.status) {
+    case FrameStatus::kFirstFrame:
+    case FrameStatus::kTracked:
+    case FrameStatus::kDegenerate:
+    case FrameStatus::kRecovered:
+      return {};
+    case FrameStatus::kTooFewPoints:
+      std::snprintf(buf, sizeof buf,
+                    "%zu points to register (%zu of %zu valid), fewer than pipeline.min_points "
+                    "= %zu; pose = prediction",
+                    r.source_points, r.raw_points - r.invalid_points, r.raw_points, pc.min_points);
+      return buf;
+    case FrameStatus::kUnreliable:
+      std::snprintf(buf, sizeof buf,
+                    "the registration fails the plausibility checks (inlier share %.2f against "
+                    "%.2f recently, RMS %.3f m against %.3f m); pose not trusted, map not updated",
+                    g.inlier_ratio(), r.recent_inlier_ratio, g.rms, r.recent_rms);
+      return buf;
+    case FrameStatus::kPredictionOnly:
+      if (r.rejected) {
+        const SE3d dev = se3::inverse(r.pose) * g.pose;
+        std::snprintf(buf, sizeof buf,
+                      "the registration lies %.2f m / %.1f deg from the prediction, beyond "
+                      "pipeline.max_prediction_deviation (%.2f m / %.1f deg): rejected",
+                      dev.translation().norm(), se3::angle(dev) * 180.0 / M_PI,
+                      pc.max_prediction_deviation, pc.max_prediction_deviation_rot * 180.0 / M_PI);
+      } else if (g.status == RegistrationStatus::kEmptyMap) {
+        std::snprintf(buf, sizeof buf, "the map is empty (no earlier frame had points)");
+      } else if (g.status == RegistrationStatus::kTooFewMatches) {
+        std::snprintf(buf, sizeof buf,
+                      "%zu of %zu registered points matched the map, fewer than "
+                      "registration.min_matches = %zu",
+                      g.inliers, g.source_points, pc.registration.min_matches);
+      } else {
+        std::snprintf(buf, sizeof buf, "registration failed (%s)", to_string(g.status));
+      }
+      why = buf;
+      why += "; pose = prediction";
+      if (r.map_restarted) {
+        std::snprintf(buf, sizeof buf,
+                      "; the map answered none of the last %d frames and starts again here",
+                      pc.restart_after);
+        why += buf;
+      }
+      return why;
+  }
+  return {};
+}
 
 /// Odometry configuration: the pipeline's and the map policy's.
 template <class Map>
@@ -327,6 +392,8 @@ class Odometry {
         }
       }
       refine_deskew(dt, out);
+      out.recent_inlier_ratio = inlier_ratio_;
+      out.recent_rms = rms_;
       const RegistrationResult& r = out.registration;
       const SE3d dev = se3::inverse(prediction) * r.pose;
       const bool finite = r.pose.matrix().allFinite();
@@ -360,6 +427,18 @@ class Odometry {
                                       : FrameStatus::kTracked;
       } else {
         out.status = FrameStatus::kPredictionOnly;
+      }
+      // A map that answers no scan (PipelineConfig::restart_after) starts again from this one.
+      if (out.registration.status == RegistrationStatus::kTooFewMatches &&
+          out.status == FrameStatus::kPredictionOnly) {
+        ++unanswered_;
+      } else if (trusted(out.status)) {
+        unanswered_ = 0;
+      }
+      if (pc.restart_after > 0 && unanswered_ >= pc.restart_after) {
+        map_.clear();
+        unanswered_ = 0;
+        out.map_restarted = true;
       }
     }
     const auto t2 = clock::now();
@@ -428,6 +507,7 @@ class Odometry {
     last_degenerate_ = false;
     last_status_ = FrameStatus::kFirstFrame;
     last_stamp_ = std::numeric_limits<double>::quiet_NaN();
+    unanswered_ = 0;
   }
 
  private:
@@ -686,6 +766,7 @@ class Odometry {
   // The last frame's status: after an unreliable or prediction-only one this frame's start is
   // scouted, after an unreliable one also from its prediction:
   FrameStatus last_status_ = FrameStatus::kFirstFrame;
+  int unanswered_ = 0;  // frames in a row whose registration the map could not answer
   SE3d dead_reckoned_ = SE3d::Identity();  // that frame's prediction,
   SE3d dead_reckoned_motion_ = SE3d::Identity();  // made with this motion
   double dead_reckoned_dt_ = 0.0;                 // over this period
