@@ -220,6 +220,7 @@ inline ProgramConfig mid360_defaults() {
   PipelineConfig p = mid360_pipeline();
   p.deskew = true;
   c.set_pipeline(p);
+  c.surfel.map = correspondence::mid360_surfel_map();
   c.surfel.map.voxel_size = p.voxel_size;
   c.surfel.map.max_range = p.max_range;
   c.kdtree.map.voxel_size = p.voxel_size;
@@ -285,6 +286,7 @@ void visit_config(V& v, ProgramConfig& c) {
     v.flag("deskew", p.deskew);
     v.integer("deskew_iterations", p.deskew_iterations, 0, 100);
     v.real("deskew_tolerance", p.deskew_tolerance, positive());
+    v.integer("deskew_refine_iterations", p.deskew_refine_iterations, 1, 10000);
     v.choice("time_source", p.time_source, kTimeSourceNames);
     v.flag("spinning", p.spinning);
     v.real("frame_period", p.frame_period, positive());

@@ -68,8 +68,9 @@ inline Regime distorted_zigzag(std::size_t frames, bool deskew) {
   r.deskew = deskew;
   return r;
 }
-inline Regime walk(std::size_t frames) {
-  Regime r{"MID360 walk", {"campus", "walk", 0.0, frames, 0.1, 1}};
+inline Regime walk(std::size_t frames, std::uint64_t seed = 1) {
+  Regime r{seed == 1 ? std::string("MID360 walk") : "MID360 walk, campus " + std::to_string(seed),
+           {"campus", "walk", 0.0, frames, 0.1, seed}};
   r.mid360 = true;
   r.distortion = true;
   r.deskew = true;

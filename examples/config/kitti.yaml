@@ -61,6 +61,7 @@ pipeline:
                         # more than deskew_tolerance at an end of the sweep; 0 = the
                         # constant-velocity deskew only [-] (0-100)
   deskew_tolerance: 0.005  # ... [m] (> 0)
+  deskew_refine_iterations: 3  # Gauss-Newton iterations of each refinement's registration [-] (>= 1)
   time_source: auto     # per-point time for deskew: auto = the point's time field if the format
                         # has one, else azimuth if spinning (auto | point | azimuth | none)
   spinning: true        # the sensor spins (azimuth gives time when points carry none) (true | false)

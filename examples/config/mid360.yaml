@@ -63,6 +63,7 @@ pipeline:
                         # more than deskew_tolerance at an end of the sweep; 0 = the
                         # constant-velocity deskew only [-] (0-100)
   deskew_tolerance: 0.005  # ... [m] (> 0)
+  deskew_refine_iterations: 3  # Gauss-Newton iterations of each refinement's registration [-] (>= 1)
   time_source: auto     # per-point time for deskew: auto = the point's time field if the format
                         # has one, else azimuth if spinning (auto | point | azimuth | none)
   spinning: false       # the sensor spins (azimuth gives time when points carry none); the
@@ -97,9 +98,10 @@ surfel_map:             # used with correspondence: surfel
   max_points_per_voxel: 20  # points counted per level-0 voxel [-] (>= 1)
   min_points: 6         # a surfel needs this many points [-] (>= 1)
   min_voxels: 3         # ... in at least this many level-0 voxels [-] (>= 1)
-  min_planarity: 0.25   # (l1 - l0) / l2 of the cell's eigenvalues must reach this [-] (0 .. 1)
+  min_planarity: 0.1    # (l1 - l0) / l2 of the cell's eigenvalues must reach this [-] (0 .. 1)
   max_thickness: 0.08   # sqrt(l0): plane thickness limit [m] (> 0)
-  max_flatness: 0.1     # sqrt(l0 / l1): rejects cells straddling an edge [-] (> 0)
+  max_flatness: 0.2     # sqrt(l0 / l1): rejects cells straddling an edge; 0.75 m cells and the
+                        # MID360's ~2 cm noise put a flat wall near 0.1 [-] (> 0)
   max_range: 40         # cells farther than this from the sensor are pruned [m] (> 0)
   neighbor_margin: 0.3  # probe the neighbouring cell within this of a cell face; its plane must
                         # pass within this of the point [m] (>= 0)

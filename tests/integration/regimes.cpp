@@ -74,6 +74,13 @@ TEMPLATE_TEST_CASE("regime: distorted zigzag with deskew off does not diverge", 
 TEMPLATE_TEST_CASE("regime: MID360 hand-held walk with deskew on", "[regime]", FASTLO_REGIME_MAPS) {
   expect_regime<TestType>(regime::walk(600), 0.5, 0.05);
 }
+TEMPLATE_TEST_CASE("regime: MID360 hand-held walks through two more campuses", "[regime]",
+                   FASTLO_REGIME_MAPS) {
+  // Seeds 9 and 10: with the KITTI planarity tests on the MID360's 0.75 m cells, the surfel
+  // map lost track of both (t_err 63 % and 13 %; correspondence::mid360_surfel_map()).
+  for (const std::uint64_t seed : {9u, 10u})
+    expect_regime<TestType>(regime::walk(600, seed), 0.5, 0.05);
+}
 
 TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves", "[regime][!mayfail]",
                    FASTLO_REGIME_MAPS) {

@@ -62,6 +62,7 @@ pipeline:
   deskew: false
   deskew_iterations: 7
   deskew_tolerance: 0.0125
+  deskew_refine_iterations: 5
   time_source: azimuth
   spinning: false
   frame_period: 0.05
@@ -205,6 +206,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
     CHECK(p->deskew == false);
     CHECK(p->deskew_iterations == 7);
     CHECK(p->deskew_tolerance == 0.0125);
+    CHECK(p->deskew_refine_iterations == 5);
     CHECK(p->time_source == TimeSource::kAzimuth);
     CHECK(p->spinning == false);
     CHECK(p->frame_period == 0.05);
@@ -306,7 +308,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
   std::vector<std::string> keys;
   leaf_keys(YAML::Load(kAllKeys), "", keys);
   CHECK(keys == app::config_keys());
-  CHECK(app::config_keys().size() == 101u);
+  CHECK(app::config_keys().size() == 102u);
 }
 
 TEST_CASE("config: dump_config and parse_config are inverse", "[config]") {

@@ -100,6 +100,22 @@ struct SurfelMapConfig {
   double weak_min_planarity = 0.1;
 };
 
+/// SurfelMap settings for a Livox MID360 (the map of `mid360_pipeline()`): 0.25 m voxels (0.75 m
+/// cells), 40 m range, and planarity tests that a flat surface passes at that cell size. The
+/// flatness test compares the plane's thickness with its second extent: a 0.75 m cell's is
+/// ~0.2 m, and the MID360's ~2 cm range noise alone puts a flat wall at sqrt(l0 / l1) ~ 0.1,
+/// the KITTI limit, so most walls failed it and their points matched nothing (13-20 % of the
+/// registered points matched; the simulated hand-held walks and MID360 city loops went
+/// degenerate in pitch and height and lost track in 4 of 7 drives, docs/robustness.md).
+inline SurfelMapConfig mid360_surfel_map() {
+  SurfelMapConfig c;
+  c.voxel_size = 0.25;
+  c.max_range = 40.0;
+  c.min_planarity = 0.1;
+  c.max_flatness = 0.2;
+  return c;
+}
+
 namespace detail::surfel {
 // Storage of SurfelMap, at namespace scope: nested types with default member initialisers
 // cannot be used by the enclosing class's own members (the hash maps) before the class is

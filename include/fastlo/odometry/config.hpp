@@ -37,6 +37,11 @@ struct PipelineConfig {
   /// 0.69-48 % -> 0.02-0.05 % (docs/benchmarks.md).
   int deskew_iterations = 3;
   double deskew_tolerance = 0.005;
+  /// Gauss-Newton iterations of each refinement's registration (>= 1). It starts from the
+  /// frame's registered pose, a few millimetres from where it ends: run to the full cap, the
+  /// hand-held MID360 walk's refinements took 9-10 iterations each, most of a frame's time,
+  /// for the same result.
+  int deskew_refine_iterations = 3;
   /// The sensor spins (azimuth gives time when points carry none).
   bool spinning = true;
   /// Sweep / frame period, seconds (when the caller gives no stamps).

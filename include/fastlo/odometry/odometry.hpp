@@ -227,12 +227,14 @@ class Odometry {
     const PipelineConfig& p = cfg_.pipeline;
     if (!(p.voxel_size > 0.0) || !(p.source_voxel_size > 0.0) || !(p.max_range > p.min_range) ||
         !(p.frame_period > 0.0) || p.retry_iterations < 1 || p.deskew_iterations < 0 ||
+        p.deskew_refine_iterations < 1 ||
         !(p.deskew_tolerance > 0.0) || !(p.bootstrap_reach >= 0.0) ||
         (p.bootstrap_reach > 0.0 && !(p.bootstrap_step > 0.0)))
       throw std::invalid_argument(
           "fastlo::Odometry: invalid PipelineConfig (voxel sizes, frame_period and "
           "deskew_tolerance must be positive, max_range > min_range, retry_iterations >= 1, "
-          "deskew_iterations >= 0, bootstrap_reach >= 0 with bootstrap_step > 0)");
+          "deskew_iterations >= 0, deskew_refine_iterations >= 1, bootstrap_reach >= 0 with "
+          "bootstrap_step > 0)");
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
       throw std::invalid_argument(
           "fastlo::Odometry: time_source = point, but the point type has no time field");
@@ -736,7 +738,10 @@ class Odometry {
       source_kept_ = source_;
       for (std::size_t i = 0; i < source_.size(); ++i)
         source_[i] = interp.apply(times_[source_index_[i]], source_[i]);
+      icp_.config().max_iterations =
+          std::min(pc.registration.max_iterations, pc.deskew_refine_iterations);
       RegistrationResult next = icp_.align(source_, map_, kernel_, cur.pose, kKeepCaches);
+      icp_.config() = pc.registration;
       ++out.deskew_refinements;
       if (!next.ok() || !next.pose.matrix().allFinite() ||
           next.inlier_ratio() < pc.retry_inlier_drop * cur.inlier_ratio()) {
