@@ -226,13 +226,15 @@ class Odometry {
       : cfg_(cfg), map_(cfg.map), kernel_(std::move(kernel)), icp_(cfg.pipeline.registration) {
     const PipelineConfig& p = cfg_.pipeline;
     if (!(p.voxel_size > 0.0) || !(p.source_voxel_size > 0.0) || !(p.max_range > p.min_range) ||
-        !(p.frame_period > 0.0) || p.retry_iterations < 1 || p.deskew_iterations < 0 ||
+        !(p.frame_period > 0.0) || p.retry_iterations < 1 || p.scout_stride < 1 ||
+        p.deskew_iterations < 0 ||
         p.deskew_refine_iterations < 1 ||
         !(p.deskew_tolerance > 0.0) || !(p.bootstrap_reach >= 0.0) ||
         (p.bootstrap_reach > 0.0 && !(p.bootstrap_step > 0.0)))
       throw std::invalid_argument(
           "fastlo::Odometry: invalid PipelineConfig (voxel sizes, frame_period and "
           "deskew_tolerance must be positive, max_range > min_range, retry_iterations >= 1, "
+          "scout_stride >= 1, "
           "deskew_iterations >= 0, deskew_refine_iterations >= 1, bootstrap_reach >= 0 with "
           "bootstrap_step > 0)");
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
@@ -358,6 +360,7 @@ class Odometry {
         quick_wide.max_correspondence_distance = pc.retry_gate;
         std::size_t best = retry_.size();
         RegistrationResult scout;
+        const Cloud& scouted = pc.scout_stride > 1 ? scout_points(pc.scout_stride) : source_;
         for (std::size_t i = 0; i < retry_.size(); ++i) {
           const Retry& c = retry_[i];
           // The yaw guesses come first. When the inlier ratio had dropped and the best of them
@@ -372,7 +375,7 @@ class Odometry {
           // registration of a frame shares its map and points, so each starts from the match
           // caches the last one left (the same answers, found sooner).
           icp_.config() = c.kind == RetryKind::kWideGate ? quick_wide : quick;
-          RegistrationResult r = icp_.align(source_, map_, kernel_, c.guess, kKeepCaches);
+          RegistrationResult r = icp_.align(scouted, map_, kernel_, c.guess, kKeepCaches);
           if (r.ok() && (best == retry_.size() || better_scout(r, scout))) {
             best = i;
             scout = r;
@@ -536,6 +539,13 @@ class Odometry {
     const Vec6d xi = se3::log(m) * (dt / m_dt);
     return xi.allFinite() ? se3::exp(xi) : SE3d::Identity();
   }
+  /// Every stride-th registered point (PipelineConfig::scout_stride), for the scouts.
+  const Cloud& scout_points(int stride) {
+    scout_source_.clear();
+    for (std::size_t i = 0; i < source_.size(); i += static_cast<std::size_t>(stride))
+      scout_source_.push_back(source_[i]);
+    return scout_source_;
+  }
   static bool better_scout(const RegistrationResult& r, const RegistrationResult& best) {
     if (r.degenerate != best.degenerate) return !r.degenerate;
     return r.inliers > best.inliers;
@@ -575,6 +585,8 @@ class Odometry {
     detail::reserve_touched(frame_, voxels, Vec3f::Zero());
     if constexpr (kMapTakesMoments) detail::reserve_touched(moments_, voxels, VoxelMoments{});
     detail::reserve_touched(source_, source, Vec3f::Zero());
+    const auto stride = static_cast<std::size_t>(std::max(1, cfg_.pipeline.scout_stride));
+    if (stride > 1) detail::reserve_touched(scout_source_, source / stride + 1, Vec3f::Zero());
     if (cfg_.pipeline.deskew) {
       detail::reserve_touched(times_, voxels, 0.0);
       detail::reserve_touched(source_index_, source, std::uint32_t{0});
@@ -801,6 +813,7 @@ class Odometry {
   std::vector<std::uint32_t> starts_;
   preprocess::VoxelDownsampler source_ds_;
   Cloud frame_, source_, world_;
+  Cloud scout_source_;  // every scout_stride-th source_ point (the retry scouts')
   std::vector<double> times_;
   std::vector<std::uint32_t> source_index_;  // frame_ index of each source_ point (with times)
   Cloud source_kept_;                        // source_ before a refinement (refine_deskew)
