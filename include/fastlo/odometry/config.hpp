@@ -88,8 +88,9 @@ struct PipelineConfig {
   /// retried: a retried frame's registration 13.5 -> 6.1 ms (SurfelMap), 65 -> 27 ms (KD-tree),
   /// the same KITTI metric (docs/benchmarks.md).
   int retry_iterations = 3;
-  /// ... on every scout_stride-th registered point (>= 1; 1 = all of them): a scout only has to
-  /// rank its guess against the others, and the winner then runs on all the points. At 4 the
+  /// ... on every scout_stride-th registered point (>= 1; 1 = all of them), except when a start
+  /// is scouted (bootstrap_reach): a scout only has to rank its guess against the others, and
+  /// the winner then runs on all the points. At 4 the
   /// simulated drives' poses are the same to 0.01 % of drift, and a retried frame costs about
   /// half (docs/benchmarks.md, "Regimes").
   int scout_stride = 4;

@@ -338,7 +338,8 @@ class Odometry {
       // (docs/robustness.md, "A moving start").
       const bool uncertain = last_status_ == FrameStatus::kUnreliable ||
                              last_status_ == FrameStatus::kPredictionOnly;
-      if ((poses_.size() == 1 || uncertain) && pc.bootstrap_reach > 0.0) {
+      const bool starting = (poses_.size() == 1 || uncertain) && pc.bootstrap_reach > 0.0;
+      if (starting) {
         const double step = pc.bootstrap_step;
         for (double d = step; d <= pc.bootstrap_reach + 1e-9; d += step)
           for (const double sgn : {1.0, -1.0})
@@ -360,7 +361,10 @@ class Odometry {
         quick_wide.max_correspondence_distance = pc.retry_gate;
         std::size_t best = retry_.size();
         RegistrationResult scout;
-        const Cloud& scouted = pc.scout_stride > 1 ? scout_points(pc.scout_stride) : source_;
+        // A start is scouted on every point: there the few surfaces across the heading (a
+        // gantry over a highway) decide which guess is constrained, and a subsample loses them.
+        const Cloud& scouted =
+            pc.scout_stride > 1 && !starting ? scout_points(pc.scout_stride) : source_;
         for (std::size_t i = 0; i < retry_.size(); ++i) {
           const Retry& c = retry_[i];
           // The yaw guesses come first. When the inlier ratio had dropped and the best of them
