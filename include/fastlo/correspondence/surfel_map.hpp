@@ -102,11 +102,10 @@ struct SurfelMapConfig {
 
 /// SurfelMap settings for a Livox MID360 (the map of `mid360_pipeline()`): 0.25 m voxels (0.75 m
 /// cells), 40 m range, and planarity tests that a flat surface passes at that cell size. The
-/// flatness test compares the plane's thickness with its second extent: a 0.75 m cell's is
-/// ~0.2 m, and the MID360's ~2 cm range noise alone puts a flat wall at sqrt(l0 / l1) ~ 0.1,
-/// the KITTI limit, so most walls failed it and their points matched nothing (13-20 % of the
-/// registered points matched; the simulated hand-held walks and MID360 city loops went
-/// degenerate in pitch and height and lost track in 4 of 7 drives, docs/robustness.md).
+/// flatness test compares a plane's thickness with its second extent, which shrinks with the
+/// cell while the sensor's range noise does not: with the KITTI limits most MID360 walls fail
+/// it, their points match nothing, and the odometry goes degenerate in pitch and height
+/// (docs/robustness.md, "Motion regimes").
 inline SurfelMapConfig mid360_surfel_map() {
   SurfelMapConfig c;
   c.voxel_size = 0.25;

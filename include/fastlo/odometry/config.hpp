@@ -38,9 +38,8 @@ struct PipelineConfig {
   int deskew_iterations = 3;
   double deskew_tolerance = 0.005;
   /// Gauss-Newton iterations of each refinement's registration (>= 1). It starts from the
-  /// frame's registered pose, a few millimetres from where it ends: run to the full cap, the
-  /// hand-held MID360 walk's refinements took 9-10 iterations each, most of a frame's time,
-  /// for the same result.
+  /// frame's registered pose, millimetres from where it ends; run to the full iteration cap,
+  /// the refinements were most of a hand-held walk's frame time, for the same result.
   int deskew_refine_iterations = 3;
   /// The sensor spins (azimuth gives time when points carry none).
   bool spinning = true;
@@ -90,9 +89,7 @@ struct PipelineConfig {
   int retry_iterations = 3;
   /// ... on every scout_stride-th registered point (>= 1; 1 = all of them), except when a start
   /// is scouted (bootstrap_reach): a scout only has to rank its guess against the others, and
-  /// the winner then runs on all the points. At 4 the
-  /// simulated drives' poses are the same to 0.01 % of drift, and a retried frame costs about
-  /// half (docs/benchmarks.md, "Regimes").
+  /// the winner then runs on all the points (docs/benchmarks.md, "Regimes").
   int scout_stride = 4;
   /// The second frame, which has no velocity to predict with (and a frame after one that was
   /// not trusted), is also scouted from guesses shifted by +-bootstrap_step, +-2 bootstrap_step,
@@ -117,7 +114,8 @@ struct PipelineConfig {
   RegistrationConfig registration{};
 };
 
-/// Defaults for a Livox MID360 (~20k points a scan, 0.1-40 m, non-repetitive, 10 Hz).
+/// Defaults for a Livox MID360 (~20k points a scan, 0.1-40 m, non-repetitive, 10 Hz). Its
+/// SurfelMap settings: correspondence::mid360_surfel_map().
 inline PipelineConfig mid360_pipeline() {
   PipelineConfig c;
   c.min_range = 0.3;
