@@ -296,7 +296,6 @@ inline void print_summary(std::FILE* out, const std::vector<FrameRecord>& frames
                  loops.verification_median_ms);
 }
 
-/// Write text to path; io::IoError naming the path on failure.
 /// One line on stderr for each frame whose pose is not trusted ("<prog>: frame 12 (file):
 /// <status>: <why>"), the first `max_lines` of them, then how many more there were.
 inline void print_frame_notes(const char* prog, const RunResult& r,
@@ -349,6 +348,7 @@ inline int exit_status(const char* prog, const RunResult& r) {
   return 0;
 }
 
+/// Write text to path; io::IoError naming the path on failure.
 inline void write_text_file(const std::filesystem::path& path, const std::string& text) {
   std::ofstream out(path, std::ios::binary);
   out << text;

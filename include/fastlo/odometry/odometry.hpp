@@ -37,8 +37,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <limits>
 #include <cstdio>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -227,16 +227,14 @@ class Odometry {
     const PipelineConfig& p = cfg_.pipeline;
     if (!(p.voxel_size > 0.0) || !(p.source_voxel_size > 0.0) || !(p.max_range > p.min_range) ||
         !(p.frame_period > 0.0) || p.retry_iterations < 1 || p.scout_stride < 1 ||
-        p.deskew_iterations < 0 ||
-        p.deskew_refine_iterations < 1 ||
+        p.deskew_iterations < 0 || p.deskew_refine_iterations < 1 ||
         !(p.deskew_tolerance > 0.0) || !(p.bootstrap_reach >= 0.0) ||
         (p.bootstrap_reach > 0.0 && !(p.bootstrap_step > 0.0)))
       throw std::invalid_argument(
           "fastlo::Odometry: invalid PipelineConfig (voxel sizes, frame_period and "
           "deskew_tolerance must be positive, max_range > min_range, retry_iterations >= 1, "
-          "scout_stride >= 1, "
-          "deskew_iterations >= 0, deskew_refine_iterations >= 1, bootstrap_reach >= 0 with "
-          "bootstrap_step > 0)");
+          "scout_stride >= 1, deskew_iterations >= 0, deskew_refine_iterations >= 1, "
+          "bootstrap_reach >= 0 with bootstrap_step > 0)");
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
       throw std::invalid_argument(
           "fastlo::Odometry: time_source = point, but the point type has no time field");
@@ -554,8 +552,12 @@ class Odometry {
     if (r.degenerate != best.degenerate) return !r.degenerate;
     return r.inliers > best.inliers;
   }
-  static bool better_constrained(const RegistrationResult& alt, const RegistrationResult& cur) {
-    return alt.ok() && !alt.degenerate && alt.inliers > cur.inliers;
+  bool better_constrained(const RegistrationResult& alt, const RegistrationResult& cur) const {
+    if (!alt.ok() || alt.degenerate) return false;
+    if (cur.degenerate)
+      return static_cast<double>(alt.inliers) >=
+             cfg_.pipeline.retry_inlier_drop * static_cast<double>(cur.inliers);
+    return alt.inliers > cur.inliers;
   }
   bool use_point_time() const {
     const TimeSource ts = cfg_.pipeline.time_source;
