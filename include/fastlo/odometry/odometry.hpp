@@ -530,10 +530,6 @@ class Odometry {
     return pc.retry_rms_factor > 0.0 && rms_ > 0.0 &&
            r.rms > pc.retry_rms_factor * std::max(rms_, pc.retry_rms_floor);
   }
-  /// The better of two scouts: a constrained one before a degenerate one, then the one that
-  /// explains more points. Along a road lined by rails and barriers most points match at any
-  /// offset along it, and a wrong offset can match a few more; only at the right one do the
-  /// sparse surfaces across the road (signs, gantries, posts) constrain every direction.
   /// The motion m, made over m_dt seconds, scaled to dt seconds in the Lie algebra (identity
   /// without a period or when it does not scale to a finite motion).
   static SE3d scaled_motion(const SE3d& m, double m_dt, double dt) {
@@ -548,10 +544,17 @@ class Odometry {
       scout_source_.push_back(source_[i]);
     return scout_source_;
   }
+  /// The better of two scouts: a constrained one before a degenerate one, then the one that
+  /// explains more points. Along a road lined by rails and barriers most points match at any
+  /// offset along it, and a wrong offset can match a few more; only at the right one do the
+  /// sparse surfaces across the road (signs, gantries, posts) constrain every direction.
   static bool better_scout(const RegistrationResult& r, const RegistrationResult& best) {
     if (r.degenerate != best.degenerate) return !r.degenerate;
     return r.inliers > best.inliers;
   }
+  /// Whether a shifted or wide-gate scout's registration replaces the frame's own: it must be
+  /// constrained, and explain more points than a constrained one, or retry_inlier_drop of a
+  /// degenerate one's (which only kept its prediction along the free direction).
   bool better_constrained(const RegistrationResult& alt, const RegistrationResult& cur) const {
     if (!alt.ok() || alt.degenerate) return false;
     if (cur.degenerate)
