@@ -282,6 +282,7 @@ void visit_config(V& v, ProgramConfig& c) {
     v.real("max_range", p.max_range, positive());
     v.real("voxel_size", p.voxel_size, positive());
     v.real("source_voxel_size", p.source_voxel_size, positive());
+    v.flag("spread_sources", p.spread_sources);
     v.integer("max_points_per_voxel", p.max_points_per_voxel, 1, 1000000);
     v.flag("deskew", p.deskew);
     v.integer("deskew_iterations", p.deskew_iterations, 0, 100);

@@ -1,13 +1,17 @@
 // SPDX-License-Identifier: MIT
 // The pipeline on real scans: KITTI real6 (moving car) and pjlab_static5 (parked car).
+#include <fastlo/correspondence/kdtree_plane.hpp>
 #include <fastlo/io/kitti.hpp>
 #include <fastlo/kernel/huber.hpp>
+#include <fastlo/kernel/pko.hpp>
 #include <fastlo/odometry/odometry.hpp>
 #include <fastlo/point/types.hpp>
 
 #include <catch2/catch.hpp>
 
 #include <cstdio>
+#include <type_traits>
+#include <utility>
 
 #include "test_data.hpp"
 
@@ -79,4 +83,49 @@ TEST_CASE("a parked vehicle stays at identity: pjlab_static5 and one scan fed 10
   CHECK(d.translation().norm() < 1e-3);
   CHECK(se3::angle(d) < 1e-4);
   CHECK(same.poses().back().translation().norm() < 0.01);
+}
+
+namespace {
+// real6's first scan registered against a map made of itself (the true motion is zero): the
+// translation of the second frame's pose, with and without PipelineConfig::spread_sources.
+template <class Map, class Kernel>
+double self_registration_error(const std::vector<PointXYZI>& scan, bool spread, double& angle) {
+  typename Odometry<PointXYZI, Map, Kernel>::Config cfg;
+  cfg.pipeline.spread_sources = spread;
+  Odometry<PointXYZI, Map, Kernel> odo(cfg);
+  odo.process(scan);
+  const FrameResult r = odo.process(scan);
+  INFO("status " << to_string(r.status));
+  CHECK(r.status == FrameStatus::kTracked);
+  angle = se3::angle(r.pose) * 180.0 / M_PI;
+  return r.pose.translation().norm();
+}
+}  // namespace
+
+TEMPLATE_TEST_CASE("a real scan against a map of itself: spread sources come closer to identity",
+                   "[odometry][real][spread]",
+                   (std::pair<correspondence::SurfelMap, kernel::Pko>),
+                   (std::pair<correspondence::SurfelMap, kernel::Huber>)) {
+  using Map = typename TestType::first_type;
+  using Kernel = typename TestType::second_type;
+  FASTLO_REQUIRE_DATA(dir, "kitti/real6/velodyne");
+  std::vector<PointXYZI> scan;
+  io::read_kitti_bin(dir / "000000.bin", scan);
+  double a_off = 0.0, a_on = 0.0;
+  const double off = self_registration_error<Map, Kernel>(scan, false, a_off);
+  const double on = self_registration_error<Map, Kernel>(scan, true, a_on);
+  WARN("self-registration: " << off * 1e3 << " mm " << a_off << " deg without spread, "
+                             << on * 1e3 << " mm " << a_on << " deg with");
+  // A planar source voxel with its spread is exact against its own cell's surfel; what is
+  // left comes from the voxels registered by one point (edges, clutter), matched to the planes
+  // of neighbouring cells, whose residuals of a few centimetres Huber's 0.1 m threshold takes
+  // at full weight and PKO's adaptive one does not (docs/benchmarks.md, "Spread sources").
+  if (std::is_same_v<Kernel, kernel::Pko>) {
+    CHECK(on < 0.0025);
+    CHECK(a_on < 0.005);
+    CHECK(on < off / 3.0);
+  } else {
+    CHECK(on < off);
+    CHECK(a_on < 0.75 * a_off);
+  }
 }

@@ -21,6 +21,11 @@ struct PipelineConfig {
   /// Frame voxel (the map's input) and the coarser voxel of the points that are registered.
   double voxel_size = 0.5;
   double source_voxel_size = 1.5;
+  /// The registered points are the means of each source voxel's raw points (up to
+  /// max_points_per_voxel a frame voxel), each with the spread of its points (PointSpread),
+  /// instead of one point a source voxel: they register as all those points would, at the cost
+  /// of one match each.
+  bool spread_sources = false;
   /// Raw points per frame voxel whose statistics reach the map (maps that take moments).
   int max_points_per_voxel = 20;
   /// Motion compensation of each sweep with the constant-velocity model.

@@ -286,11 +286,12 @@ class Odometry {
       if constexpr (kernel::has_update_v<Kernel>) {
         if (!(inlier_ratio_ > 0.0)) {
           const kernel::Huber fixed;
-          const RegistrationResult first = icp_.align(source_, map_, fixed, prediction);
+          const RegistrationResult first =
+              icp_.align(source_, map_, fixed, prediction, kFresh, spread());
           if (first.ok() && first.pose.matrix().allFinite()) start = first.pose;
         }
       }
-      out.registration = icp_.align(source_, map_, kernel_, start);
+      out.registration = icp_.align(source_, map_, kernel_, start, kFresh, spread());
       // The prediction can miss a sudden turn or jump by more than the correspondences' reach.
       // When the inlier ratio collapses against the last frames' (or the RMS residual jumps: a
       // turn that ends abruptly leaves ICP in a wrong basin with most points still matched),
@@ -385,7 +386,8 @@ class Odometry {
         }
         icp_.config() = pc.registration;
         if (best < retry_.size()) {
-          RegistrationResult alt = icp_.align(source_, map_, kernel_, scout.pose, kKeepCaches);
+          RegistrationResult alt =
+              icp_.align(source_, map_, kernel_, scout.pose, kKeepCaches, spread());
           // A yaw retry wins by explaining more points; a shifted or wide one only when it is
           // not degenerate itself.
           const bool take = retry_[best].kind == RetryKind::kYaw
@@ -501,6 +503,8 @@ class Odometry {
   /// The last frame's deskewed points (sensor frame, frame voxel) and registered points.
   const Cloud& frame_points() const { return frame_; }
   const Cloud& source_points() const { return source_; }
+  /// With PipelineConfig::spread_sources, the spread of each registered point (else empty).
+  const std::vector<PointSpread>& source_spread() const { return spread_; }
 
   /// Forget everything (map, poses, velocity).
   void reset() {
@@ -592,7 +596,13 @@ class Odometry {
     table_.reserve(frame_voxels_for(n));
     const std::size_t voxels = n / 8 + 64, source = n / 32 + 64;
     detail::reserve_touched(frame_, voxels, Vec3f::Zero());
-    if constexpr (kMapTakesMoments) detail::reserve_touched(moments_, voxels, VoxelMoments{});
+    if (kMapTakesMoments || cfg_.pipeline.spread_sources)
+      detail::reserve_touched(moments_, voxels, VoxelMoments{});
+    if (cfg_.pipeline.spread_sources) {
+      detail::reserve_touched(blocks_, source, Block{});
+      detail::reserve_touched(spread_, source, PointSpread::Zero().eval());
+      block_table_.reserve(voxels / 2 + 16);
+    }
     detail::reserve_touched(source_, source, Vec3f::Zero());
     const auto stride = static_cast<std::size_t>(std::max(1, cfg_.pipeline.scout_stride));
     if (stride > 1) detail::reserve_touched(scout_source_, source / stride + 1, Vec3f::Zero());
@@ -613,7 +623,9 @@ class Odometry {
     frame_.clear();
     times_.clear();
     moments_.clear();
-    constexpr bool with_moments = kMapTakesMoments;
+    // The map takes the frame as moments, or the registered points are their source voxels'
+    // means with their spread (PipelineConfig::spread_sources), made of these moments.
+    const bool with_moments = kMapTakesMoments || pc.spread_sources;
     const std::int64_t moment_cap = pc.max_points_per_voxel;
     // Sized for a KITTI scan's voxels (a quarter of the points), but capped: the table grows at
     // load 1/2 anyway, and a 5-million-point scan of an ordinary scene (31k voxels) would
@@ -638,13 +650,13 @@ class Odometry {
           run.key, run.hash, static_cast<std::uint32_t>(frame_.size()));
       run.slot = slot;
       if (!inserted) {
-        if constexpr (kMapTakesMoments) detail::prefetch(moments_.data() + slot);
+        if (with_moments) detail::prefetch(moments_.data() + slot);
         return;
       }
       const Point& p = pts[run.begin];
       const float x = point::x(p), y = point::y(p), z = point::z(p);
       frame_.emplace_back(x, y, z);
-      if constexpr (kMapTakesMoments) {
+      if (with_moments) {
         moments_.emplace_back();
         moments_.back().anchor = frame_.back();
         moments_.back().n = 1.0f;
@@ -679,7 +691,7 @@ class Odometry {
       for (std::size_t r = 0; r < nruns; ++r) {
         if (r + kAhead < nruns) table_.prefetch_hashed(runs_[r + kAhead].hash);
         if (r + kProbe < nruns) probe(runs_[r + kProbe], pts);
-        if constexpr (with_moments) {
+        if (with_moments) {
           const Run& run = runs_[r];
           detail::MomentSum m(moments_[run.slot]);
           // The points the voxel still takes, counted in an integer: tested against the float
@@ -714,9 +726,84 @@ class Odometry {
     }
     // With times, each registered point's frame voxel too: the refinement moves the
     // registered points by their own times (refine_deskew).
-    source_ds_.apply(frame_, pc.source_voxel_size, source_, preprocess::VoxelMode::kFirst,
-                     times_.empty() ? nullptr : &source_index_);
+    if (pc.spread_sources)
+      spread_sources(pc.source_voxel_size);
+    else
+      source_ds_.apply(frame_, pc.source_voxel_size, source_, preprocess::VoxelMode::kFirst,
+                       times_.empty() ? nullptr : &source_index_);
     out.source_points = source_.size();
+  }
+
+  /// The registered points as the means of the frame's points in each source voxel, with their
+  /// spread (PipelineConfig::spread_sources): the frame voxels' moments summed per source
+  /// voxel, in frame voxel order (a voxel's first frame voxel numbers it, as with kFirst).
+  void spread_sources(double voxel_size) {
+    const double inv = 1.0 / voxel_size;
+    const std::size_t nf = frame_.size();
+    source_index_.clear();
+    blocks_.clear();
+    block_table_.reset(nf / 2 + 16);
+    for (std::size_t i = 0; i < nf; ++i) {
+      const Vec3f& p = frame_[i];
+      const double sx = std::floor(p.x() * inv), sy = std::floor(p.y() * inv),
+                   sz = std::floor(p.z() * inv);
+      if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
+        continue;
+      const std::uint64_t key = pack_key_unchecked(static_cast<std::int32_t>(sx),
+                                                   static_cast<std::int32_t>(sy),
+                                                   static_cast<std::int32_t>(sz));
+      const auto [slot, inserted] =
+          block_table_.find_or_insert(key, static_cast<std::uint32_t>(blocks_.size()));
+      const VoxelMoments& m = moments_[i];
+      if (inserted) {
+        blocks_.emplace_back();
+        blocks_.back().anchor = m.anchor.cast<double>();
+        source_index_.push_back(static_cast<std::uint32_t>(i));
+      }
+      Block& b = blocks_[slot];
+      // m's moments, about its anchor, moved to the block's.
+      const Vec3d d = m.anchor.cast<double>() - b.anchor;
+      const Vec3d sum = m.sum.cast<double>();
+      const double n = m.n;
+      b.n += n;
+      b.sum += sum + n * d;
+      b.xx += m.outer().cast<double>() + sum * d.transpose() + d * sum.transpose() +
+              n * d * d.transpose();
+    }
+    // A block whose points do not lie on one plane (an edge, a corner, a bush) is registered
+    // by its first point alone, as without spread: the plane matched at its mean would not be
+    // the plane of most of its points, and the mean may lie on no surface at all.
+    const std::size_t nb = blocks_.size();
+    source_.resize(nb);
+    spread_.resize(nb);
+    for (std::size_t j = 0; j < nb; ++j) {
+      const Block& b = blocks_[j];
+      const Vec3d mean = b.sum / b.n;
+      Mat3d C = b.xx / b.n - mean * mean.transpose();
+      Eigen::SelfAdjointEigenSolver<Mat3d> es;
+      es.computeDirect(C, Eigen::EigenvaluesOnly);
+      const Vec3d l = es.eigenvalues();
+      const bool planar = b.n >= 3.0 && l[0] <= kMaxThick2 && l[0] <= kMaxFlat2 * l[1] &&
+                          (l[1] - l[0]) >= kMinPlanarity * l[2];
+      if (!planar) {
+        const Vec3d first = b.anchor;
+        source_[j] = first.cast<float>();
+        spread_[j].setZero();
+        continue;
+      }
+      const Vec3d at = b.anchor + mean;
+      source_[j] = at.cast<float>();
+      C.diagonal().array() += 1e-10;
+      const Eigen::LLT<Mat3d> llt(C);
+      const Mat3d L = llt.matrixL();
+      spread_[j] = llt.info() == Eigen::Success ? PointSpread(L.cast<float>())
+                                                : PointSpread(PointSpread::Zero());
+    }
+    if (times_.empty()) source_index_.clear();
+  }
+  /// What the registrations of source_ pass as their spread (none without spread_sources).
+  const std::vector<PointSpread>* spread() const {
+    return cfg_.pipeline.spread_sources ? &spread_ : nullptr;
   }
 
   /// Move the frame's points and moments by the interpolator's transform at each point's time.
@@ -724,7 +811,7 @@ class Odometry {
     for (std::size_t i = 0; i < frame_.size(); ++i) {
       const preprocess::SweepInterpolator::Affine M = interp.at(times_[i]);
       frame_[i] = M.leftCols<3>() * frame_[i] + M.col(3);
-      if constexpr (kMapTakesMoments) moments_[i].transform(M.leftCols<3>(), M.col(3));
+      if (!moments_.empty()) moments_[i].transform(M.leftCols<3>(), M.col(3));
     }
   }
 
@@ -761,7 +848,8 @@ class Odometry {
         source_[i] = interp.apply(times_[source_index_[i]], source_[i]);
       icp_.config().max_iterations =
           std::min(pc.registration.max_iterations, pc.deskew_refine_iterations);
-      RegistrationResult next = icp_.align(source_, map_, kernel_, cur.pose, kKeepCaches);
+      RegistrationResult next =
+          icp_.align(source_, map_, kernel_, cur.pose, kKeepCaches, spread());
       icp_.config() = pc.registration;
       ++out.deskew_refinements;
       if (!next.ok() || !next.pose.matrix().allFinite() ||
@@ -782,6 +870,7 @@ class Odometry {
   PointToPlaneIcp<> icp_;
   // A frame's registrations after its first: the map and source_'s order have not changed.
   static constexpr auto kKeepCaches = PointToPlaneIcp<>::Caches::kKeepSameMap;
+  static constexpr auto kFresh = PointToPlaneIcp<>::Caches::kFresh;
   std::vector<SE3d> poses_;
   SE3d velocity_motion_ = SE3d::Identity();
   SE3d last_keyframe_ = SE3d::Identity();
@@ -829,6 +918,19 @@ class Odometry {
   SE3d deskew_motion_ = SE3d::Identity();  // the motion source_ (and frame_) is deskewed with
   double t_lo_ = 0.0, t_hi_ = 0.0;         // times_' range (seconds from the reference)
   std::vector<VoxelMoments> moments_;
+  // The source voxels' moments (spread_sources), about each one's first anchor.
+  struct Block {
+    Vec3d anchor = Vec3d::Zero();
+    double n = 0.0;
+    Vec3d sum = Vec3d::Zero();
+    Mat3d xx = Mat3d::Zero();
+  };
+  std::vector<Block> blocks_;
+  detail::VoxelIndexTable block_table_;
+  std::vector<PointSpread> spread_;  // one per source_ point (spread_sources)
+  // A source voxel registers with its spread when its points pass SurfelMap's KITTI planarity
+  // test in the sensor frame: l0 <= 0.08^2 m^2, l0 <= 0.1^2 l1, (l1 - l0) / l2 >= 0.25.
+  static constexpr double kMaxThick2 = 0.0064, kMaxFlat2 = 0.01, kMinPlanarity = 0.25;
 };
 
 }  // namespace fastlo

@@ -37,10 +37,18 @@
 #include <limits>
 #include <memory>
 #include <new>
+#include <stdexcept>
 #include <type_traits>
 #include <vector>
 
 namespace fastlo {
+
+/// The spread of the points a source point stands for, when it is their mean: a square root L
+/// of their covariance C (L L^T = C), in the source's frame. Against one plane (n, d) their
+/// squared distances sum to N ((n . q + d)^2 + |L^T R^T n|^2), q the mean moved by the pose:
+/// a point with its spread registers as all its points would against the plane found at
+/// their mean, at the cost of one match (PointToPlaneIcp::align). A zero L is a point alone.
+using PointSpread = Eigen::Matrix3f;
 
 struct RegistrationConfig {
   int max_iterations = 15;
@@ -116,6 +124,16 @@ struct NormalEquations {
     ++count;
     planar += on_plane ? 1 : 0;
   }
+  /// A row of a source point's spread (PointSpread): Jacobian (0, c), residual r, the weight
+  /// w of its point's own match. It adds to J^T W J and J^T W r only: the cost, the weights,
+  /// the count and the geometry stay those of the matches.
+  inline void add_spread(const double* c, double r, double w) {
+    for (int a = 0; a < 3; ++a) {
+      const double wa = w * c[a];
+      for (int b = 0; b < 3; ++b) h[6 * (3 + a) + 3 + b] += wa * c[b];
+      g[3 + a] += wa * r;
+    }
+  }
   void operator+=(const NormalEquations& o) {
     for (int k = 0; k < 36; ++k) h[k] += o.h[k];
     for (int k = 0; k < 36; ++k) geo[k] += o.geo[k];
@@ -176,7 +194,23 @@ struct IcpBuffers {
   std::uint8_t* planar = nullptr;
   double* quality = nullptr;            // two-pass only
   std::array<double, 6>* jacobian = nullptr;  // two-pass only
+  const PointSpread* spread = nullptr;        // null: points alone
+  std::array<double, 12>* spread_rows = nullptr;  // two-pass with spread only
 };
+
+/// The rows a match's spread adds (PointSpread): for each column l of R L, the rotation
+/// Jacobian l x n and the residual n . l, four doubles a row.
+inline void spread_rows(const PointSpread& L, const Mat3d& R, const Vec3d& n, double* rows) {
+  const Mat3d RL = R * L.cast<double>();
+  for (int k = 0; k < 3; ++k) {
+    const Vec3d l = RL.col(k);
+    const Vec3d c = l.cross(n);
+    rows[4 * k + 0] = c.x();
+    rows[4 * k + 1] = c.y();
+    rows[4 * k + 2] = c.z();
+    rows[4 * k + 3] = n.dot(l);
+  }
+}
 
 template <class Map>
 inline bool linearize(const Vec3f& pf, const Map& map, const Mat3d& R, const Vec3d& t,
@@ -233,7 +267,8 @@ FASTLO_ICP_NOINLINE void linearize_chunk(const IcpBuffers<Map>& buf, std::size_t
                                          const Mat3d& R, const Vec3d& t, double gate,
                                          double widen, bool by_quality, NormalEquations& p) {
   if constexpr (kFused) p = NormalEquations{};
-  std::array<double, 6> own{};  // the fused path's Jacobian
+  std::array<double, 6> own{};        // the fused path's Jacobian
+  std::array<double, 12> own_rows{};  // and its spread's rows
   for (std::size_t i = b; i < e; ++i) {
     double r = 0.0, q = 0.0;
     bool planar = true;
@@ -242,9 +277,15 @@ FASTLO_ICP_NOINLINE void linearize_chunk(const IcpBuffers<Map>& buf, std::size_t
                                  buf.caches ? buf.caches + i : nullptr);
     buf.residual[i] = found ? r : std::numeric_limits<double>::quiet_NaN();
     buf.planar[i] = planar ? 1 : 0;
+    double* rows = kFused ? own_rows.data() : (buf.spread ? buf.spread_rows[i].data() : nullptr);
+    if (found && buf.spread) spread_rows(buf.spread[i], R, Vec3d(J[0], J[1], J[2]), rows);
     if constexpr (kFused) {
-      if (found)
-        p.add(J, r, irls_weight(kernel, r, q, planar, widen, by_quality), planar);
+      if (found) {
+        const double w = irls_weight(kernel, r, q, planar, widen, by_quality);
+        p.add(J, r, w, planar);
+        if (buf.spread)
+          for (int k = 0; k < 3; ++k) p.add_spread(rows + 4 * k, rows[4 * k + 3], w);
+      }
     } else {
       buf.quality[i] = q;
     }
@@ -263,7 +304,12 @@ FASTLO_ICP_NOINLINE void accumulate_chunk(const IcpBuffers<Map>& buf, std::size_
     const bool planar = buf.planar[i] != 0;
     // A local copy: p's sums cannot alias it, so add() keeps it in registers.
     const std::array<double, 6> J = buf.jacobian[i];
-    p.add(J.data(), r, irls_weight(kernel, r, buf.quality[i], planar, widen, by_quality), planar);
+    const double w = irls_weight(kernel, r, buf.quality[i], planar, widen, by_quality);
+    p.add(J.data(), r, w, planar);
+    if (buf.spread) {
+      const double* rows = buf.spread_rows[i].data();
+      for (int k = 0; k < 3; ++k) p.add_spread(rows + 4 * k, rows[4 * k + 3], w);
+    }
   }
 }
 #undef FASTLO_ICP_NOINLINE
@@ -311,10 +357,14 @@ class PointToPlaneIcp {
     kKeepSameMap,
   };
 
-  /// Align source (sensor frame) to map, starting from initial (T_world_sensor).
+  /// Align source (sensor frame) to map, starting from initial (T_world_sensor). `spread`,
+  /// when given (one per source point), makes each source point the mean of the points its
+  /// PointSpread describes, registered as all of them would be against the plane matched at
+  /// the mean.
   template <class Map, class Kernel>
   RegistrationResult align(const Cloud& source, const Map& map, Kernel& kernel,
-                           const SE3d& initial, Caches caches_use = Caches::kFresh) {
+                           const SE3d& initial, Caches caches_use = Caches::kFresh,
+                           const std::vector<PointSpread>* spread = nullptr) {
     correspondence::require_map<Map>();
     kernel::require_kernel<Kernel>();
     RegistrationResult res;
@@ -328,6 +378,9 @@ class PointToPlaneIcp {
       res.status = RegistrationStatus::kEmptyMap;
       return res;
     }
+    if (spread && spread->size() != source.size())
+      throw std::invalid_argument(
+          "fastlo::PointToPlaneIcp::align: spread must hold one PointSpread per source point");
     const std::size_t n = source.size();
     const std::size_t chunk = std::max<std::size_t>(1, cfg_.chunk_size);
     const std::size_t nchunks = chunks_for(n);
@@ -337,7 +390,9 @@ class PointToPlaneIcp {
     if constexpr (kernel::has_update_v<Kernel>) {
       qual_.resize(n);
       jac_.resize(n);
+      if (spread) spread_rows_.resize(n);
     }
+    spread_ = spread;
     // One match cache per source point, for maps that offer it (correspondence/concept.hpp):
     // iteration k + 1's search starts from what iteration k found for the same point.
     using Cache = detail::MatchCacheOf<Map>;
@@ -366,6 +421,8 @@ class PointToPlaneIcp {
     buf.planar = planar_.data();
     buf.quality = qual_.data();
     buf.jacobian = jac_.data();
+    buf.spread = spread ? spread->data() : nullptr;
+    buf.spread_rows = spread_rows_.data();
 
     Mat3d R = initial.linear();
     Vec3d t = initial.translation();
@@ -606,22 +663,34 @@ class PointToPlaneIcp {
   template <class Kernel>
   void reweight(std::size_t n, const Kernel& kernel, const detail::Subspace& sub, Vec6d& delta) {
     if (cfg_.reweight_iterations <= 0) return;
-    // The matches, packed: Jacobian, residual and the weight's quality factor, 8 doubles each.
+    // The matches, packed: Jacobian, residual and the weight's quality factor, 8 doubles each,
+    // then their spread's rows (align's spread), 12 more.
+    const bool with_spread = spread_ != nullptr;
+    const std::size_t stride = with_spread ? 20 : 8;
     lin_.clear();
     for (std::size_t i = 0; i < n; ++i) {
       if (std::isnan(residual_[i])) continue;
       const double* J = jac_[i].data();
       const double q = detail::quality_factor(qual_[i], planar_[i] != 0, cfg_.weight_by_quality);
       lin_.insert(lin_.end(), {J[0], J[1], J[2], J[3], J[4], J[5], residual_[i], q});
+      if (with_spread) lin_.insert(lin_.end(), spread_rows_[i].begin(), spread_rows_[i].end());
     }
-    const std::size_t m = lin_.size() / 8;
+    const std::size_t m = lin_.size() / stride;
     for (int k = 0; k < cfg_.reweight_iterations; ++k) {
       detail::NormalEquations ne;
       const double* e = lin_.data();
-      for (std::size_t i = 0; i < m; ++i, e += 8) {
+      for (std::size_t i = 0; i < m; ++i, e += stride) {
         double r = e[6];
         for (int a = 0; a < 6; ++a) r += e[a] * delta[a];
-        ne.add(e, r, kernel.weight(std::abs(r)) * e[7], false);  // h and g; no geometry
+        const double w = kernel.weight(std::abs(r)) * e[7];
+        ne.add(e, r, w, false);  // h and g; no geometry
+        if (with_spread) {
+          for (int j = 0; j < 3; ++j) {
+            const double* row = e + 8 + 4 * j;
+            const double rj = row[3] + row[0] * delta[3] + row[1] * delta[4] + row[2] * delta[5];
+            ne.add_spread(row, rj, w);
+          }
+        }
       }
       Vec6d eps;
       if (!(ne.wsum > 0.0) || !step(ne, sub, eps)) return;
@@ -658,6 +727,8 @@ class PointToPlaneIcp {
   std::vector<double> lin_;  // reweight(): the packed matches, 8 doubles each
   std::vector<std::uint8_t> planar_;
   std::vector<std::array<double, 6>> jac_;
+  std::vector<std::array<double, 12>> spread_rows_;  // two-pass with spread: the rows a point
+  const std::vector<PointSpread>* spread_ = nullptr;  // align's spread, for reweight()
   std::vector<unsigned char> cache_bytes_;  // Map::MatchCache per source point (align)
   // What the caches in cache_bytes_ were filled for (Caches::kKeepSameMap): the map, the cache
   // type (one address per type), the number of points and the map's revision (0 without one).
