@@ -104,6 +104,8 @@ inline constexpr std::array<Named<TimeSource>, 4> kTimeSourceNames{
      {"point", TimeSource::kPoint},
      {"azimuth", TimeSource::kAzimuth},
      {"none", TimeSource::kNone}}};
+inline constexpr std::array<Named<SpreadSources>, 3> kSpreadSourcesNames{
+    {{"auto", SpreadSources::kAuto}, {"on", SpreadSources::kOn}, {"off", SpreadSources::kOff}}};
 inline constexpr std::array<Named<LoopMethod>, 3> kLoopNames{{{"off", LoopMethod::kOff},
                                                              {"scancontext",
                                                               LoopMethod::kScanContext},
@@ -282,7 +284,7 @@ void visit_config(V& v, ProgramConfig& c) {
     v.real("max_range", p.max_range, positive());
     v.real("voxel_size", p.voxel_size, positive());
     v.real("source_voxel_size", p.source_voxel_size, positive());
-    v.flag("spread_sources", p.spread_sources);
+    v.choice("spread_sources", p.spread_sources, kSpreadSourcesNames);
     v.integer("max_points_per_voxel", p.max_points_per_voxel, 1, 1000000);
     v.flag("deskew", p.deskew);
     v.integer("deskew_iterations", p.deskew_iterations, 0, 100);

@@ -91,7 +91,7 @@ namespace {
 template <class Map, class Kernel>
 double self_registration_error(const std::vector<PointXYZI>& scan, bool spread, double& angle) {
   typename Odometry<PointXYZI, Map, Kernel>::Config cfg;
-  cfg.pipeline.spread_sources = spread;
+  cfg.pipeline.spread_sources = spread ? SpreadSources::kOn : SpreadSources::kOff;
   Odometry<PointXYZI, Map, Kernel> odo(cfg);
   odo.process(scan);
   const FrameResult r = odo.process(scan);

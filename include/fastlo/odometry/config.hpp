@@ -14,6 +14,13 @@ enum class TimeSource {
   kNone      ///< no per-point time: deskew is off
 };
 
+/// What a registered point stands for (PipelineConfig::spread_sources).
+enum class SpreadSources {
+  kAuto,  ///< kOn for maps that take moments (SurfelMap), kOff for the others
+  kOn,    ///< a planar source voxel: its points' mean with their spread (PointSpread)
+  kOff    ///< one point a source voxel, its first
+};
+
 struct PipelineConfig {
   /// Range crop, metres from the sensor.
   double min_range = 2.0;
@@ -21,11 +28,14 @@ struct PipelineConfig {
   /// Frame voxel (the map's input) and the coarser voxel of the points that are registered.
   double voxel_size = 0.5;
   double source_voxel_size = 1.5;
-  /// The registered points are the means of each source voxel's raw points (up to
-  /// max_points_per_voxel a frame voxel), each with the spread of its points (PointSpread),
-  /// instead of one point a source voxel: they register as all those points would, at the cost
-  /// of one match each.
-  bool spread_sources = false;
+  /// kOn: a source voxel whose raw points (up to max_points_per_voxel a frame voxel) lie on a
+  /// plane is registered as their mean with their spread (PointSpread), so it registers as all
+  /// of them would against the plane matched at the mean, at the cost of one match; other
+  /// source voxels by their first point, as with kOff. Against a map whose planes are the
+  /// least-squares fits of the same moments (SurfelMap) a planar voxel of a scan registered to
+  /// itself then contributes exactly nothing at the true pose (docs/benchmarks.md, "Spread
+  /// sources"). kAuto: kOn for maps that take moments.
+  SpreadSources spread_sources = SpreadSources::kAuto;
   /// Raw points per frame voxel whose statistics reach the map (maps that take moments).
   int max_points_per_voxel = 20;
   /// Motion compensation of each sweep with the constant-velocity model.

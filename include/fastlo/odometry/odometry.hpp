@@ -17,6 +17,7 @@
 /// Only this front end is templated on the point type: everything after step (1) works on
 /// fastlo::Cloud.
 #include <fastlo/core/lie.hpp>
+#include <fastlo/core/plane.hpp>
 #include <fastlo/core/types.hpp>
 #include <fastlo/core/voxel_key.hpp>
 #include <fastlo/correspondence/concept.hpp>
@@ -503,7 +504,8 @@ class Odometry {
   /// The last frame's deskewed points (sensor frame, frame voxel) and registered points.
   const Cloud& frame_points() const { return frame_; }
   const Cloud& source_points() const { return source_; }
-  /// With PipelineConfig::spread_sources, the spread of each registered point (else empty).
+  /// With spread sources (PipelineConfig::spread_sources), the spread of each registered point
+  /// (else empty, or stale).
   const std::vector<PointSpread>& source_spread() const { return spread_; }
 
   /// Forget everything (map, poses, velocity).
@@ -596,9 +598,9 @@ class Odometry {
     table_.reserve(frame_voxels_for(n));
     const std::size_t voxels = n / 8 + 64, source = n / 32 + 64;
     detail::reserve_touched(frame_, voxels, Vec3f::Zero());
-    if (kMapTakesMoments || cfg_.pipeline.spread_sources)
+    if (kMapTakesMoments || spreading())
       detail::reserve_touched(moments_, voxels, VoxelMoments{});
-    if (cfg_.pipeline.spread_sources) {
+    if (spreading()) {
       detail::reserve_touched(blocks_, source, Block{});
       detail::reserve_touched(spread_, source, PointSpread::Zero().eval());
       block_table_.reserve(voxels / 2 + 16);
@@ -625,7 +627,7 @@ class Odometry {
     moments_.clear();
     // The map takes the frame as moments, or the registered points are their source voxels'
     // means with their spread (PipelineConfig::spread_sources), made of these moments.
-    const bool with_moments = kMapTakesMoments || pc.spread_sources;
+    const bool with_moments = kMapTakesMoments || spreading();
     const std::int64_t moment_cap = pc.max_points_per_voxel;
     // Sized for a KITTI scan's voxels (a quarter of the points), but capped: the table grows at
     // load 1/2 anyway, and a 5-million-point scan of an ordinary scene (31k voxels) would
@@ -726,7 +728,7 @@ class Odometry {
     }
     // With times, each registered point's frame voxel too: the refinement moves the
     // registered points by their own times (refine_deskew).
-    if (pc.spread_sources)
+    if (spreading())
       spread_sources(pc.source_voxel_size);
     else
       source_ds_.apply(frame_, pc.source_voxel_size, source_, preprocess::VoxelMode::kFirst,
@@ -757,18 +759,23 @@ class Odometry {
       const VoxelMoments& m = moments_[i];
       if (inserted) {
         blocks_.emplace_back();
-        blocks_.back().anchor = m.anchor.cast<double>();
+        for (int k = 0; k < 3; ++k) blocks_.back().anchor[k] = m.anchor[k];
         source_index_.push_back(static_cast<std::uint32_t>(i));
       }
       Block& b = blocks_[slot];
-      // m's moments, about its anchor, moved to the block's.
-      const Vec3d d = m.anchor.cast<double>() - b.anchor;
-      const Vec3d sum = m.sum.cast<double>();
+      // m's moments, about its anchor, moved to the block's: xx + sum d^T + d sum^T + n d d^T.
       const double n = m.n;
+      const double d[3] = {static_cast<double>(m.anchor.x()) - b.anchor[0],
+                           static_cast<double>(m.anchor.y()) - b.anchor[1],
+                           static_cast<double>(m.anchor.z()) - b.anchor[2]};
+      const double sum[3] = {m.sum.x(), m.sum.y(), m.sum.z()};
+      constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
+      for (int k = 0; k < 6; ++k) {
+        const int r = kRow[k], c = kCol[k];
+        b.xx[k] += m.xx[k] + sum[r] * d[c] + d[r] * sum[c] + n * d[r] * d[c];
+      }
+      for (int k = 0; k < 3; ++k) b.sum[k] += sum[k] + n * d[k];
       b.n += n;
-      b.sum += sum + n * d;
-      b.xx += m.outer().cast<double>() + sum * d.transpose() + d * sum.transpose() +
-              n * d * d.transpose();
     }
     // A block whose points do not lie on one plane (an edge, a corner, a bush) is registered
     // by its first point alone, as without spread: the plane matched at its mean would not be
@@ -778,32 +785,53 @@ class Odometry {
     spread_.resize(nb);
     for (std::size_t j = 0; j < nb; ++j) {
       const Block& b = blocks_[j];
-      const Vec3d mean = b.sum / b.n;
-      Mat3d C = b.xx / b.n - mean * mean.transpose();
-      Eigen::SelfAdjointEigenSolver<Mat3d> es;
-      es.computeDirect(C, Eigen::EigenvaluesOnly);
-      const Vec3d l = es.eigenvalues();
-      const bool planar = b.n >= 3.0 && l[0] <= kMaxThick2 && l[0] <= kMaxFlat2 * l[1] &&
-                          (l[1] - l[0]) >= kMinPlanarity * l[2];
+      const Vec3d anchor(b.anchor[0], b.anchor[1], b.anchor[2]);
+      const Vec3d mean = Vec3d(b.sum[0], b.sum[1], b.sum[2]) / b.n;
+      // Covariance about the mean (upper triangle, xx's order).
+      double c[6];
+      constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
+      for (int k = 0; k < 6; ++k) c[k] = b.xx[k] / b.n - mean[kRow[k]] * mean[kCol[k]];
+      // Its eigenvalues in closed form (core/plane.hpp), without eigenvectors.
+      bool planar = false;
+      if (b.n >= 3.0) {
+        const detail::EigenCubic e = detail::eigen3_cubic(c[0], c[1], c[2], c[3], c[4], c[5]);
+        if (e.ok) {
+          double cs, sn;
+          detail::eigen3_angle(e.r, cs, sn);
+          constexpr double kSqrt3 = 1.7320508075688772;
+          const double l2 = e.m + 2.0 * e.p * cs;
+          const double l0 = e.m - e.p * (cs + kSqrt3 * sn);
+          const double l1 = e.m - e.p * (cs - kSqrt3 * sn);
+          planar = l0 <= kMaxThick2 && l0 <= kMaxFlat2 * l1 && (l1 - l0) >= kMinPlanarity * l2;
+        }
+      }
       if (!planar) {
-        const Vec3d first = b.anchor;
-        source_[j] = first.cast<float>();
+        source_[j] = anchor.cast<float>();
         spread_[j].setZero();
         continue;
       }
-      const Vec3d at = b.anchor + mean;
+      const Vec3d at = anchor + mean;
       source_[j] = at.cast<float>();
-      C.diagonal().array() += 1e-10;
-      const Eigen::LLT<Mat3d> llt(C);
-      const Mat3d L = llt.matrixL();
-      spread_[j] = llt.info() == Eigen::Success ? PointSpread(L.cast<float>())
-                                                : PointSpread(PointSpread::Zero());
+      // The Cholesky factor of the covariance, a tiny ridge keeping a flat one factorisable.
+      const double ridge = 1e-10;
+      const double l00 = std::sqrt(c[0] + ridge);
+      const double l10 = c[1] / l00, l20 = c[2] / l00;
+      const double l11 = std::sqrt(std::max(ridge, c[3] + ridge - l10 * l10));
+      const double l21 = (c[4] - l20 * l10) / l11;
+      const double l22 = std::sqrt(std::max(ridge, c[5] + ridge - l20 * l20 - l21 * l21));
+      PointSpread& L = spread_[j];
+      L << static_cast<float>(l00), 0.0f, 0.0f, static_cast<float>(l10),
+          static_cast<float>(l11), 0.0f, static_cast<float>(l20), static_cast<float>(l21),
+          static_cast<float>(l22);
     }
     if (times_.empty()) source_index_.clear();
   }
   /// What the registrations of source_ pass as their spread (none without spread_sources).
-  const std::vector<PointSpread>* spread() const {
-    return cfg_.pipeline.spread_sources ? &spread_ : nullptr;
+  const std::vector<PointSpread>* spread() const { return spreading() ? &spread_ : nullptr; }
+  /// Whether the registered points carry their spread (PipelineConfig::spread_sources).
+  bool spreading() const {
+    const SpreadSources s = cfg_.pipeline.spread_sources;
+    return s == SpreadSources::kOn || (s == SpreadSources::kAuto && kMapTakesMoments);
   }
 
   /// Move the frame's points and moments by the interpolator's transform at each point's time.
@@ -920,10 +948,10 @@ class Odometry {
   std::vector<VoxelMoments> moments_;
   // The source voxels' moments (spread_sources), about each one's first anchor.
   struct Block {
-    Vec3d anchor = Vec3d::Zero();
+    double anchor[3] = {0.0, 0.0, 0.0};
     double n = 0.0;
-    Vec3d sum = Vec3d::Zero();
-    Mat3d xx = Mat3d::Zero();
+    double sum[3] = {0.0, 0.0, 0.0};
+    double xx[6] = {0.0, 0.0, 0.0, 0.0, 0.0, 0.0};  // upper triangle, VoxelMoments' order
   };
   std::vector<Block> blocks_;
   detail::VoxelIndexTable block_table_;

@@ -199,7 +199,8 @@ struct IcpBuffers {
 };
 
 /// The rows a match's spread adds (PointSpread): for each column l of R L, the rotation
-/// Jacobian l x n and the residual n . l, four doubles a row.
+/// Jacobian l x n and the residual n . l, four doubles a row. L is lower triangular (a Cholesky
+/// factor) or zero.
 inline void spread_rows(const PointSpread& L, const Mat3d& R, const Vec3d& n, double* rows) {
   const Mat3d RL = R * L.cast<double>();
   for (int k = 0; k < 3; ++k) {
@@ -277,13 +278,19 @@ FASTLO_ICP_NOINLINE void linearize_chunk(const IcpBuffers<Map>& buf, std::size_t
                                  buf.caches ? buf.caches + i : nullptr);
     buf.residual[i] = found ? r : std::numeric_limits<double>::quiet_NaN();
     buf.planar[i] = planar ? 1 : 0;
+    // A point alone (a zero PointSpread: its first column is zero) adds no rows; in the
+    // two-pass path its stored rows are zeros.
+    const bool spread = buf.spread && buf.spread[i](0, 0) != 0.0f;
     double* rows = kFused ? own_rows.data() : (buf.spread ? buf.spread_rows[i].data() : nullptr);
-    if (found && buf.spread) spread_rows(buf.spread[i], R, Vec3d(J[0], J[1], J[2]), rows);
+    if (found && spread)
+      spread_rows(buf.spread[i], R, Vec3d(J[0], J[1], J[2]), rows);
+    else if (!kFused && found && buf.spread)
+      std::fill(rows, rows + 12, 0.0);
     if constexpr (kFused) {
       if (found) {
         const double w = irls_weight(kernel, r, q, planar, widen, by_quality);
         p.add(J, r, w, planar);
-        if (buf.spread)
+        if (spread)
           for (int k = 0; k < 3; ++k) p.add_spread(rows + 4 * k, rows[4 * k + 3], w);
       }
     } else {
