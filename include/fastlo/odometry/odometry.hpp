@@ -602,6 +602,7 @@ class Odometry {
       detail::reserve_touched(moments_, voxels, VoxelMoments{});
     if (spreading()) {
       detail::reserve_touched(blocks_, source, Block{});
+      detail::reserve_touched(block_keys_, voxels, std::uint64_t{0});
       detail::reserve_touched(spread_, source, PointSpread::Zero().eval());
       block_table_.reserve(voxels / 2 + 16);
     }
@@ -745,15 +746,25 @@ class Odometry {
     source_index_.clear();
     blocks_.clear();
     block_table_.reset(nf / 2 + 16);
+    // Keys first, then the probes in frame order, each slot prefetched kAhead voxels early (a
+    // probe is otherwise a cache miss, as in VoxelDownsampler).
+    block_keys_.resize(nf);
     for (std::size_t i = 0; i < nf; ++i) {
       const Vec3f& p = frame_[i];
       const double sx = std::floor(p.x() * inv), sy = std::floor(p.y() * inv),
                    sz = std::floor(p.z() * inv);
-      if (!(scaled_coord_in_range(sx) && scaled_coord_in_range(sy) && scaled_coord_in_range(sz)))
-        continue;
-      const std::uint64_t key = pack_key_unchecked(static_cast<std::int32_t>(sx),
-                                                   static_cast<std::int32_t>(sy),
-                                                   static_cast<std::int32_t>(sz));
+      const bool in = scaled_coord_in_range(sx) && scaled_coord_in_range(sy) &&
+                      scaled_coord_in_range(sz);
+      block_keys_[i] = in ? pack_key_unchecked(static_cast<std::int32_t>(sx),
+                                               static_cast<std::int32_t>(sy),
+                                               static_cast<std::int32_t>(sz))
+                          : kNoVoxelKey;
+    }
+    for (std::size_t i = 0; i < nf; ++i) {
+      if (i + kAhead < nf && block_keys_[i + kAhead] != kNoVoxelKey)
+        block_table_.prefetch(block_keys_[i + kAhead]);
+      const std::uint64_t key = block_keys_[i];
+      if (key == kNoVoxelKey) continue;
       const auto [slot, inserted] =
           block_table_.find_or_insert(key, static_cast<std::uint32_t>(blocks_.size()));
       const VoxelMoments& m = moments_[i];
@@ -955,6 +966,7 @@ class Odometry {
   };
   std::vector<Block> blocks_;
   detail::VoxelIndexTable block_table_;
+  std::vector<std::uint64_t> block_keys_;  // each frame voxel's source voxel key
   std::vector<PointSpread> spread_;  // one per source_ point (spread_sources)
   // A source voxel registers with its spread when its points pass SurfelMap's KITTI planarity
   // test in the sensor frame: l0 <= 0.08^2 m^2, l0 <= 0.1^2 l1, (l1 - l0) / l2 >= 0.25.
