@@ -53,7 +53,7 @@ pipeline:
   max_range: 40         # points farther than this are dropped (the MID360's range) [m] (> min_range)
   voxel_size: 0.25      # frame voxel: one point per voxel goes to the map [m] (> 0)
   source_voxel_size: 0.5  # coarser voxel of the points that are registered [m] (> 0)
-  spread_sources: auto  # a planar source voxel registers as its points' mean with their spread:
+  spread_sources: off   # a planar source voxel registers as its points' mean with their spread:
                         # auto = on for the surfel map (auto | on | off)
   max_points_per_voxel: 20  # raw points per frame voxel whose statistics reach the map [-] (>= 1)
   # Motion compensation with the constant-velocity model and the per-point times. fastlo_mid360

@@ -119,11 +119,7 @@ void check_real6_both_policies(const fs::path& bin, const fs::path& seq, const f
     INFO("step " << i + 1 << ": surfel " << result[0].steps[i].translation().transpose()
                  << " kdtree " << result[1].steps[i].translation().transpose() << " differ by "
                  << d << " m");
-    // The first step registers against a map of one scan, with no velocity: there the surfel
-    // policy's step is 2-2.3 cm shorter than a dense KD-tree run's without the vertical
-    // correction, with or without spread sources, and the policies differ by 2.7-3.1 cm
-    // (docs/benchmarks.md, "Spread sources"); every later step within 3 cm.
-    CHECK(d < (i == 0 ? 0.035 : 0.03));
+    CHECK(d < 0.03);
   }
 }
 

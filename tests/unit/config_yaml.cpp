@@ -58,7 +58,7 @@ pipeline:
   max_range: 80
   voxel_size: 0.4
   source_voxel_size: 1.2
-  spread_sources: off
+  spread_sources: on
   max_points_per_voxel: 11
   deskew: false
   deskew_iterations: 7
@@ -203,7 +203,7 @@ TEST_CASE("config: every key round-trips into its struct member", "[config]") {
     CHECK(p->max_range == 80.0);
     CHECK(p->voxel_size == 0.4);
     CHECK(p->source_voxel_size == 1.2);
-    CHECK(p->spread_sources == SpreadSources::kOff);
+    CHECK(p->spread_sources == SpreadSources::kOn);
     CHECK(p->max_points_per_voxel == 11);
     CHECK(p->deskew == false);
     CHECK(p->deskew_iterations == 7);

@@ -5,7 +5,8 @@
 /// Per frame: (1) one pass over every raw point: finite check, range crop, voxel hash at
 /// `voxel_size` keeping the first point per voxel with its time; (2) deskew of those points with
 /// the constant-velocity motion; (3) a second, coarser voxel pass (`source_voxel_size`) gives the
-/// points to register; (4) constant-velocity prediction; (5) point-to-plane ICP against the map
+/// points to register (with spread sources, PipelineConfig::spread_sources, a planar source
+/// voxel is its points' mean with their spread); (4) constant-velocity prediction; (5) point-to-plane ICP against the map
 /// (Map policy) with IRLS weights (Kernel policy); (6) on keyframes, the deskewed frame points go
 /// into the map in the world frame, and the map prunes what is out of range. With deskew on,
 /// (5) is followed by the deskew refinement (PipelineConfig::deskew_iterations): the sweep is
