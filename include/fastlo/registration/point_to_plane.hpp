@@ -43,11 +43,13 @@
 
 namespace fastlo {
 
-/// The spread of the points a source point stands for, when it is their mean: a square root L
-/// of their covariance C (L L^T = C), in the source's frame. Against one plane (n, d) their
-/// squared distances sum to N ((n . q + d)^2 + |L^T R^T n|^2), q the mean moved by the pose:
-/// a point with its spread registers as all its points would against the plane found at
-/// their mean, at the cost of one match (PointToPlaneIcp::align). A zero L is a point alone.
+/// The spread of the points a source point stands for, when it is their mean: the Cholesky
+/// factor L of their covariance C (lower triangular, L L^T = C), in the source's frame. Against
+/// one plane (n, d) their squared distances sum to N ((n . q + d)^2 + |L^T R^T n|^2), q the mean
+/// moved by the pose: a point with its spread registers as all its points would against the
+/// plane found at their mean, at the cost of one match (PointToPlaneIcp::align). A zero L is a
+/// point alone; the solver tells it by L(0, 0) == 0, so factor C plus a tiny ridge (the
+/// odometry adds 1e-10 m^2) when its first variance may be zero.
 using PointSpread = Eigen::Matrix3f;
 
 struct RegistrationConfig {
