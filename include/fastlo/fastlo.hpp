@@ -35,6 +35,7 @@
 #include <fastlo/registration/result.hpp>
 
 #include <fastlo/odometry/config.hpp>
+#include <fastlo/odometry/free_space.hpp>
 #include <fastlo/odometry/odometry.hpp>
 
 #include <fastlo/loop/lidar_iris.hpp>

@@ -82,12 +82,28 @@ TEMPLATE_TEST_CASE("regime: MID360 hand-held walks through two more campuses", "
     expect_regime<TestType>(regime::walk(600, seed), 0.5, 0.05);
 }
 
+TEMPLATE_TEST_CASE("regime: a highway start at 30 m/s registers moving, not standing still",
+                   "[regime]", FASTLO_REGIME_MAPS) {
+  // Along a road lined by rails, registered against a map of the first scan alone, the second
+  // frame at rest matches the first scan's own rings, and the guard-rail posts alias an error
+  // of one post spacing: ranked by their registrations alone, both maps' starts stayed at rest
+  // or one spacing short on some of these drives. The guesses are ranked by the two scans'
+  // free space (FreeSpace; docs/robustness.md, "A moving start").
+  for (const std::uint64_t seed : {1u, 7u, 8u, 11u, 12u}) {
+    regime::Regime r = regime::highway(4);
+    r.scenario.seed = seed;
+    const regime::Outcome o = regime::run<TestType>(r);
+    CAPTURE(seed, o.first_step_error_m);
+    REQUIRE(o.finite);
+    CHECK(o.first_step_error_m <= 0.05);
+  }
+}
+
 TEMPLATE_TEST_CASE("regime: highway at 30 m/s with curves", "[regime][!mayfail]",
                    FASTLO_REGIME_MAPS) {
   // Not met yet, hence [!mayfail] (docs/robustness.md, "Motion regimes"): the simulated highway
   // is nearly a perfect corridor (smooth rails and median, a sign or a gantry every few hundred
   // metres), most frames are degenerate along the road and follow the constant-velocity
-  // prediction there, and a curve's onset is missed in yaw. The bootstrap guesses find the
-  // moving start on the full-resolution drive, not always at the test's half resolution.
+  // prediction there, and a curve's onset is missed in yaw.
   expect_regime<TestType>(regime::highway(150), 0.1, -1.0, 0.05);
 }

@@ -114,6 +114,9 @@ struct PipelineConfig {
   /// when the odometry starts); 0 disables.
   double bootstrap_reach = 4.0;
   double bootstrap_step = 1.0;
+  /// Those guesses are ranked first by the first scan's free space (FreeSpace), in direction
+  /// cells of this edge (degrees; 0 disables: ranked by the registrations alone).
+  double free_space_cell_deg = 0.25;
   /// A registration this far (metres, degrees) from a prediction made with a velocity is
   /// reported FrameStatus::kRecovered, not kTracked: the motion was not the predicted one.
   double surprise_distance = 0.5;

@@ -31,6 +31,7 @@
 #include <fastlo/kernel/concept.hpp>
 #include <fastlo/kernel/huber.hpp>
 #include <fastlo/odometry/config.hpp>
+#include <fastlo/odometry/free_space.hpp>
 #include <fastlo/point/traits.hpp>
 #include <fastlo/preprocess/deskew.hpp>
 #include <fastlo/preprocess/voxel_downsample.hpp>
@@ -41,6 +42,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -231,12 +233,13 @@ class Odometry {
         !(p.frame_period > 0.0) || p.retry_iterations < 1 || p.scout_stride < 1 ||
         p.deskew_iterations < 0 || p.deskew_refine_iterations < 1 ||
         !(p.deskew_tolerance > 0.0) || !(p.bootstrap_reach >= 0.0) ||
-        (p.bootstrap_reach > 0.0 && !(p.bootstrap_step > 0.0)))
+        (p.bootstrap_reach > 0.0 && !(p.bootstrap_step > 0.0)) ||
+        !(p.free_space_cell_deg >= 0.0 && p.free_space_cell_deg <= 10.0))
       throw std::invalid_argument(
           "fastlo::Odometry: invalid PipelineConfig (voxel sizes, frame_period and "
           "deskew_tolerance must be positive, max_range > min_range, retry_iterations >= 1, "
           "scout_stride >= 1, deskew_iterations >= 0, deskew_refine_iterations >= 1, "
-          "bootstrap_reach >= 0 with bootstrap_step > 0)");
+          "bootstrap_reach >= 0 with bootstrap_step > 0, free_space_cell_deg in [0, 10])");
     if (p.time_source == TimeSource::kPoint && !point::has_time_v<Point>)
       throw std::invalid_argument(
           "fastlo::Odometry: time_source = point, but the point type has no time field");
@@ -272,8 +275,14 @@ class Odometry {
 
     SE3d pose = prediction;
     bool from_dead_reckoned = false;  // a kDeadReckoned retry won (velocity measured from it)
+    if (poses_.size() >= 2) start_.clear();  // the start it was kept for is decided
     if (poses_.empty()) {
       out.status = FrameStatus::kFirstFrame;
+      if (pc.free_space_cell_deg > 0.0 && pc.bootstrap_reach > 0.0) {
+        see_free_space(scan, start_.first);
+        start_.first_points = source_;
+        start_.first_pose = prediction;
+      }
     } else if (source_.size() < pc.min_points) {
       out.status = FrameStatus::kTooFewPoints;
     } else {
@@ -362,6 +371,13 @@ class Odometry {
         quick_wide.max_correspondence_distance = pc.retry_gate;
         std::size_t best = retry_.size();
         RegistrationResult scout;
+        // The second frame's guesses are ranked first by how many of their points lie in the
+        // first scan's free space (FreeSpace): along a road lined by rails every registration
+        // matches as many points, and the one at zero motion matches the first scan's own
+        // sampling pattern best.
+        const bool by_free_space = starting && poses_.size() == 1 && !start_.first.empty();
+        if (by_free_space) see_free_space(scan, start_.second);
+        std::size_t best_violations = 0;
         // A start is scouted on every point: there the few surfaces across the heading (a
         // gantry over a highway) decide which guess is constrained, and a subsample loses them.
         const Cloud& scouted =
@@ -381,9 +397,14 @@ class Odometry {
           // caches the last one left (the same answers, found sooner).
           icp_.config() = c.kind == RetryKind::kWideGate ? quick_wide : quick;
           RegistrationResult r = icp_.align(scouted, map_, kernel_, c.guess, kKeepCaches);
-          if (r.ok() && (best == retry_.size() || better_scout(r, scout))) {
+          if (!r.ok()) continue;
+          const std::size_t v = by_free_space ? free_space_violations(r.pose) : 0;
+          const bool better = by_free_space && v != best_violations ? v < best_violations
+                                                                     : better_scout(r, scout);
+          if (best == retry_.size() || better) {
             best = i;
             scout = r;
+            best_violations = v;
           }
         }
         icp_.config() = pc.registration;
@@ -391,10 +412,15 @@ class Odometry {
           RegistrationResult alt =
               icp_.align(source_, map_, kernel_, scout.pose, kKeepCaches, spread());
           // A yaw retry wins by explaining more points; a shifted or wide one only when it is
-          // not degenerate itself.
-          const bool take = retry_[best].kind == RetryKind::kYaw
-                                ? alt.ok() && alt.inliers > out.registration.inliers
-                                : better_constrained(alt, out.registration);
+          // not degenerate itself. At the start the first scan's free space decides first.
+          std::optional<bool> clear;
+          if (by_free_space && alt.ok() && out.registration.ok())
+            clear = better_start(free_space_violations(alt.pose),
+                                 free_space_violations(out.registration.pose));
+          const bool take = clear.value_or(
+              retry_[best].kind == RetryKind::kYaw
+                  ? alt.ok() && alt.inliers > out.registration.inliers
+                  : better_constrained(alt, out.registration));
           if (take) {
             out.registration = alt;
             out.recovered = true;
@@ -558,6 +584,42 @@ class Odometry {
   static bool better_scout(const RegistrationResult& r, const RegistrationResult& best) {
     if (r.degenerate != best.degenerate) return !r.degenerate;
     return r.inliers > best.inliers;
+  }
+  /// Whether a start placed with `a` points in the first scan's free space is clearly better
+  /// (true) or clearly worse (false) than one with `b`, or neither (nullopt): a right pose
+  /// leaves a few points there (noise, a pose not yet converged), a wrong one several times as
+  /// many; a start at rest (no violations either way) is never overruled.
+  static std::optional<bool> better_start(std::size_t a, std::size_t b) {
+    constexpr std::size_t kSlack = 10;
+    if (2 * a + kSlack <= b) return true;
+    if (2 * b + kSlack <= a) return false;
+    return std::nullopt;
+  }
+  /// With the second frame at `pose`: its registered points that lie in the first scan's free
+  /// space, and the first frame's that lie in the second scan's. Each direction alone is
+  /// blind where its scan saw nothing (a road's far end), and to a guess that one scan's
+  /// repeated objects (guard-rail posts) hide.
+  std::size_t free_space_violations(const SE3d& pose) const {
+    const SE3d second_in_first = se3::inverse(start_.first_pose) * pose;
+    return start_.first.violations(source_, second_in_first) +
+           start_.second.violations(start_.first_points, se3::inverse(second_in_first));
+  }
+  /// The free space of `scan` (PipelineConfig::free_space_cell_deg), its points in the range
+  /// crop.
+  void see_free_space(const std::vector<Point>& scan, FreeSpace& into) const {
+    const PipelineConfig& pc = cfg_.pipeline;
+    FreeSpace::Config fc;
+    fc.cell_deg = pc.free_space_cell_deg;
+    into = FreeSpace(fc);
+    into.begin();
+    const double rmin2 = pc.min_range * pc.min_range, rmax2 = pc.max_range * pc.max_range;
+    for (const Point& p : scan) {
+      const float x = point::x(p), y = point::y(p), z = point::z(p);
+      const double r2 = static_cast<double>(x) * x + static_cast<double>(y) * y +
+                        static_cast<double>(z) * z;
+      if (r2 >= rmin2 && r2 <= rmax2) into.add(x, y, z);
+    }
+    into.finish();
   }
   /// Whether a shifted or wide-gate scout's registration replaces the frame's own: it must be
   /// constrained, and explain more points than a constrained one, or retry_inlier_drop of a
@@ -933,6 +995,19 @@ class Odometry {
     RetryKind kind;
   };
   std::vector<Retry> retry_;
+  // What ranks the second frame's start guesses (free_space_violations), kept until then.
+  struct StartEvidence {
+    FreeSpace first, second;  // the first and the second scan's free space
+    Cloud first_points;       // the first frame's registered points, in its sensor frame
+    SE3d first_pose = SE3d::Identity();
+    void clear() {
+      first.clear();
+      second.clear();
+      first_points.clear();
+      first_points.shrink_to_fit();
+    }
+  };
+  StartEvidence start_;
 
   // preprocess() works through blocks of kBlock points and prefetches (probes) the table
   // kAhead (kProbe) runs ahead.
