@@ -25,6 +25,7 @@
 #include <fastlo/core/types.hpp>
 #include <fastlo/correspondence/concept.hpp>
 #include <fastlo/detail/reserve.hpp>
+#include <fastlo/detail/select.hpp>
 #include <fastlo/kernel/concept.hpp>
 #include <fastlo/registration/result.hpp>
 
@@ -343,6 +344,7 @@ class PointToPlaneIcp {
     detail::reserve_touched(residual_, n, 0.0);
     detail::reserve_touched(planar_, n, std::uint8_t{0});
     detail::reserve_touched(abs_, n, 0.0);
+    detail::reserve_touched(select_, n, 0.0);
     if constexpr (kernel::has_update_v<Kernel>) {
       detail::reserve_touched(qual_, n, 0.0);
       detail::reserve_touched(jac_, n, std::array<double, 6>{});
@@ -594,9 +596,7 @@ class PointToPlaneIcp {
     }
     if (total == 0 || below > total / 2) return 0.0;  // no matches, or the median is low
     if (!collected) collect_planar_residuals(n);
-    auto mid = abs_.begin() + static_cast<std::ptrdiff_t>(abs_.size() / 2);
-    std::nth_element(abs_.begin(), mid, abs_.end());
-    return 1.4826 * *mid;
+    return 1.4826 * detail::kth_smallest(abs_, abs_.size() / 2, select_);
   }
 
   /// Solve the (possibly damped) normal equations with degeneracy-aware remapping; fills the
@@ -733,6 +733,7 @@ class PointToPlaneIcp {
   Reduction red_;
   std::vector<detail::NormalEquations> partial_;
   std::vector<double> residual_, qual_, abs_;
+  std::vector<double> select_;  // gate_spread's scratch (detail::kth_smallest)
   std::vector<double> lin_;  // reweight(): the packed matches, 8 doubles each
   std::vector<std::uint8_t> planar_;
   std::vector<std::array<double, 6>> jac_;
