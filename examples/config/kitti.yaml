@@ -97,7 +97,7 @@ surfel_map:             # used with correspondence: surfel
   max_points_per_voxel: 20  # points counted per level-0 voxel [-] (>= 1)
   min_points: 6         # a surfel needs this many points [-] (>= 1)
   min_voxels: 3         # ... in at least this many level-0 voxels [-] (>= 1)
-  min_planarity: 0.25   # (l1 - l0) / l2 of the cell's eigenvalues must reach this [-] (0 .. 1)
+  min_planarity: 0.1    # (l1 - l0) / l2 of the cell's eigenvalues must reach this [-] (0 .. 1)
   max_thickness: 0.08   # sqrt(l0): plane thickness limit [m] (> 0)
   max_flatness: 0.1     # sqrt(l0 / l1): rejects cells straddling an edge [-] (> 0)
   max_range: 100        # cells farther than this from the sensor are pruned [m] (> 0)

@@ -62,7 +62,10 @@ struct SurfelMapConfig {
   /// Planarity test, eigenvalues ascending l0 <= l1 <= l2: (l1 - l0) / l2 >= min_planarity,
   /// sqrt(l0) <= max_thickness (metres) and sqrt(l0 / l1) <= max_flatness. The last rejects
   /// cells that straddle an edge (a wall meeting the floor), whose fitted plane is tilted.
-  double min_planarity = 0.25;
+  /// min_planarity admits strips a third of a cell wide (a guard rail's beam in a 1.5 m cell):
+  /// they fix the lateral and yaw motion along a road that little else fixes
+  /// (docs/robustness.md, "Motion regimes", item 4).
+  double min_planarity = 0.1;
   double max_thickness = 0.08;
   double max_flatness = 0.1;
   /// Prune cells farther than this from the sensor (metres).

@@ -49,11 +49,14 @@ namespace detail {
 /// (measured on the simulated loop drive: 18 loops accepted, 60-80 m apart, with weak planes
 /// on), and so do the neighbours' planes that points in non-planar cells reach with
 /// nonplanar_weight (at weight 1: 17 loops, two of them 60-65 m apart, on test_slam_loop's
-/// drive).
+/// drive). For the same reason its planes are the fuller ones of the odometry's former
+/// planarity test, (l1 - l0) / l2 >= 0.25: the strips that pass the odometry's 0.1 (kerbs, ledges,
+/// a rail's beam) let a false loop 64 m away through on that drive.
 inline correspondence::SurfelMapConfig loop_map_defaults() {
   correspondence::SurfelMapConfig c;
   c.weak_weight = 0.0;
   c.nonplanar_weight = 0.0;
+  c.min_planarity = 0.25;
   return c;
 }
 /// ICP settings for loop verification: a wider first gate and more iterations than the

@@ -1044,8 +1044,8 @@ class Odometry {
   detail::VoxelIndexTable block_table_;
   std::vector<std::uint64_t> block_keys_;  // each frame voxel's source voxel key
   std::vector<PointSpread> spread_;  // one per source_ point (spread_sources)
-  // A source voxel registers with its spread when its points pass SurfelMap's KITTI planarity
-  // test in the sensor frame: l0 <= 0.08^2 m^2, l0 <= 0.1^2 l1, (l1 - l0) / l2 >= 0.25.
+  // A source voxel registers with its spread when its points pass a planarity test in the
+  // sensor frame: l0 <= 0.08^2 m^2, l0 <= 0.1^2 l1, (l1 - l0) / l2 >= 0.25.
   static constexpr double kMaxThick2 = 0.0064, kMaxFlat2 = 0.01, kMinPlanarity = 0.25;
 };
 
