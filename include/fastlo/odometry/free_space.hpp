@@ -76,7 +76,7 @@ class FreeSpace {
     }
     pending_.clear();
     pending_.shrink_to_fit();
-    // The 3 x 3 minimum, separably: along the azimuth (which wraps), then the elevation.
+    // The nearest range over a cell and its two azimuth neighbours (the azimuth wraps).
     std::vector<float> across(nearest.size());
     for (int i = 0; i < rows_; ++i)
       for (int j = 0; j < cols_; ++j)
